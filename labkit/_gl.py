@@ -1,0 +1,1 @@
+"""Placeholder: the render helper replaces this with backend selection."""

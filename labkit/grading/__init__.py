@@ -1,0 +1,2 @@
+"""Placeholder: replaced by the grading package."""
+check = None

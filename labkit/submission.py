@@ -1,0 +1,3 @@
+"""Placeholder: replaced by the exercise/submission machinery."""
+__all__ = ["exercise"]
+exercise = None

@@ -1,0 +1,4 @@
+<!-- The Franka on an empty floor. -->
+<mujoco>
+  <include file="common_arm.xml"/>
+</mujoco>
