@@ -1,0 +1,388 @@
+"""Planning problems shared by the 2-D worlds and the Franka arm, paths, and the path checker.
+
+A :class:`PlanningProblem` is a configuration space ``C = [lower, upper] ⊂ R^dof``
+with a collision test, a start and a goal. A configuration ``q`` is *valid*
+when ``lower <= q <= upper`` and it is collision-free. A straight segment
+``q(t) = q_a + t (q_b - q_a)``, ``t ∈ [0, 1]``, is valid when the
+configurations ``q(k / n)``, ``k = 0..n`` with ``n = ceil(‖q_b - q_a‖ / resolution)``
+are (so consecutive checks are at most ``resolution`` apart, Euclidean).
+
+Student planners return a :class:`Path`; the grader calls :func:`verify_path`,
+which re-checks the path at a finer resolution than the planner used.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from labkit.arm import FrankaArm
+    from labkit.world2d import World2D
+
+__all__ = ["PlanningProblem", "Path", "verify_path"]
+
+
+def _fmt(q: np.ndarray) -> str:
+    return np.array2string(np.asarray(q, dtype=float), precision=3, separator=", ")
+
+
+@lru_cache(maxsize=256)
+def _bisection_order(steps: int) -> np.ndarray:
+    """Indices ``0..steps``: both ends, then midpoints coarse to fine (finds collisions early)."""
+    order, queue = [0, steps], [(0, steps)]
+    while queue:
+        lo, hi = queue.pop(0)
+        if hi - lo < 2:
+            continue
+        mid = (lo + hi) // 2
+        order.append(mid)
+        queue += [(lo, mid), (mid, hi)]
+    return np.array(order[: steps + 1] if steps > 0 else [0])
+
+
+class PlanningProblem:
+    """A start/goal query in a box-bounded configuration space with a collision test.
+
+    Use :meth:`from_world` or :meth:`from_arm`. ``checks`` counts the
+    configurations checked by :meth:`is_valid`, :meth:`is_valid_batch` and
+    :meth:`edge_valid`, ``edge_checks`` the calls to :meth:`edge_valid`;
+    :meth:`reset_counters` zeroes both.
+    """
+
+    def __init__(
+        self,
+        lower,
+        upper,
+        start,
+        goal,
+        collision_batch: Callable[[np.ndarray], np.ndarray],
+        resolution: float,
+        *,
+        explain: Callable[[np.ndarray], str] | None = None,
+        name: str = "problem",
+        world: World2D | None = None,
+        arm: FrankaArm | None = None,
+    ):
+        self.lower = np.array(lower, dtype=float)
+        self.upper = np.array(upper, dtype=float)
+        if self.lower.ndim != 1 or self.lower.shape != self.upper.shape:
+            raise ValueError(
+                f"lower and upper must be vectors of one length, got shapes "
+                f"{self.lower.shape} and {self.upper.shape}"
+            )
+        if not np.all(self.upper > self.lower):
+            raise ValueError(f"need upper > lower, got {_fmt(self.lower)} and {_fmt(self.upper)}")
+        if not (math.isfinite(resolution) and resolution > 0):
+            raise ValueError(f"resolution must be positive, got {resolution!r}")
+        self.dof = len(self.lower)
+        self.resolution = float(resolution)
+        self.name = name
+        self.world, self.arm = world, arm
+        self._collision_batch = collision_batch
+        self._explain = explain or (lambda q: "in collision")
+        self.start = self._check_endpoint(start, "start")
+        self.goal = self._check_endpoint(goal, "goal")
+        self.checks = 0
+        self.edge_checks = 0
+
+    # ---------------------------------------------------------- constructors
+    @classmethod
+    def from_world(
+        cls, world: World2D, start=None, goal=None, resolution: float = 0.05
+    ) -> PlanningProblem:
+        """A problem in a :class:`~labkit.world2d.World2D` (start/goal default to the world's)."""
+        start = world.start if start is None else start
+        goal = world.goal if goal is None else goal
+        if start is None or goal is None:
+            raise ValueError(f"world {world.name!r} has no default start/goal; pass them")
+
+        def explain(q: np.ndarray) -> str:
+            return "inside obstacle(s) " + ", ".join(world.colliding_obstacles(q))
+
+        return cls(
+            world.lower,
+            world.upper,
+            start,
+            goal,
+            world.in_collision_batch,
+            resolution,
+            explain=explain,
+            name=world.name,
+            world=world,
+        )
+
+    @classmethod
+    def from_arm(cls, arm: FrankaArm, start, goal, resolution: float = 0.05) -> PlanningProblem:
+        """A joint-space problem for a :class:`~labkit.arm.FrankaArm` (bounds = joint limits)."""
+
+        def explain(q: np.ndarray) -> str:
+            pairs = sorted({tuple(sorted((a, b))) for a, b, _ in arm.contacts(q)})
+            return "in collision: " + ", ".join(f"{a}–{b}" for a, b in pairs)
+
+        return cls(
+            arm.lower,
+            arm.upper,
+            start,
+            goal,
+            arm.in_collision_batch,
+            resolution,
+            explain=explain,
+            name="franka",
+            arm=arm,
+        )
+
+    # ------------------------------------------------------------ validation
+    def check_q(self, q, name: str = "q") -> np.ndarray:
+        """``q`` as a finite float array of shape (dof,), or a ValueError saying what is wrong."""
+        try:
+            array = np.array(q, dtype=float)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"{name} must be {self.dof} numbers, got {q!r}") from error
+        if array.shape != (self.dof,):
+            raise ValueError(f"{name} must have shape ({self.dof},), got shape {array.shape}")
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"{name} must be finite, got {_fmt(array)}")
+        return array
+
+    def _check_batch(self, qs, name: str = "qs") -> np.ndarray:
+        array = np.asarray(qs, dtype=float)
+        if array.ndim != 2 or array.shape[1] != self.dof:
+            raise ValueError(f"{name} must have shape (N, {self.dof}), got shape {array.shape}")
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"{name} must be finite")
+        return array
+
+    def _check_endpoint(self, q, name: str) -> np.ndarray:
+        q = self.check_q(q, name)
+        out = np.flatnonzero((q < self.lower) | (q > self.upper))
+        if len(out):
+            k = int(out[0])
+            raise ValueError(
+                f"{name} {_fmt(q)} is out of bounds: coordinate {k} = {q[k]:.4g} is not in "
+                f"[{self.lower[k]:.4g}, {self.upper[k]:.4g}]"
+            )
+        if self._collision_batch(q[None])[0]:
+            raise ValueError(f"{name} {_fmt(q)} is {self._explain(q)}")
+        return q
+
+    def in_bounds_batch(self, qs) -> np.ndarray:
+        qs = self._check_batch(qs)
+        return np.all((qs >= self.lower) & (qs <= self.upper), axis=1)
+
+    def _valid_uncounted(self, qs: np.ndarray) -> np.ndarray:
+        flags = np.all((qs >= self.lower) & (qs <= self.upper), axis=1)
+        if flags.any():
+            flags[flags] = ~np.asarray(self._collision_batch(qs[flags]), dtype=bool)
+        return flags
+
+    def is_valid_batch(self, qs) -> np.ndarray:
+        """Flags (N,) for configurations (N, dof): in bounds and collision-free."""
+        qs = self._check_batch(qs)
+        self.checks += len(qs)
+        return self._valid_uncounted(qs)
+
+    def is_valid(self, q) -> bool:
+        """Whether ``q`` is within the bounds and collision-free (counts one check)."""
+        return bool(self.is_valid_batch(self.check_q(q)[None])[0])
+
+    def edge_points(self, q_a, q_b, resolution: float | None = None) -> np.ndarray:
+        """The ``n + 1`` points ``q_a + (k/n)(q_b - q_a)`` that :meth:`edge_valid` checks."""
+        q_a, q_b = self.check_q(q_a, "q_a"), self.check_q(q_b, "q_b")
+        resolution = self.resolution if resolution is None else float(resolution)
+        if not resolution > 0:
+            raise ValueError(f"resolution must be positive, got {resolution}")
+        steps = max(1, math.ceil(float(np.linalg.norm(q_b - q_a)) / resolution))
+        return q_a + np.linspace(0.0, 1.0, steps + 1)[:, None] * (q_b - q_a)
+
+    def edge_valid(self, q_a, q_b) -> bool:
+        """Whether the segment ``q_a → q_b`` is valid at ``self.resolution``.
+
+        Points are checked in batches, ends first and then coarse to fine, and
+        checking stops at the first invalid one (only checked points count).
+        """
+        points = self.edge_points(q_a, q_b)
+        self.edge_checks += 1
+        order = _bisection_order(len(points) - 1)
+        start, size = 0, 8
+        while start < len(order):
+            chunk = points[order[start : start + size]]
+            self.checks += len(chunk)
+            if not self._valid_uncounted(chunk).all():
+                return False
+            start, size = start + size, size * 2
+        return True
+
+    def first_invalid_on_edge(self, q_a, q_b, resolution: float) -> tuple[float, np.ndarray] | None:
+        """``(t, q(t))`` of the first invalid point along the segment, or None (not counted)."""
+        points = self.edge_points(q_a, q_b, resolution)
+        bad = np.flatnonzero(~self._valid_uncounted(points))
+        if not len(bad):
+            return None
+        k = int(bad[0])
+        return k / (len(points) - 1), points[k]
+
+    def explain(self, q) -> str:
+        """Why ``q`` is invalid (out of bounds, or which obstacles / geoms it touches)."""
+        q = self.check_q(q)
+        out = np.flatnonzero((q < self.lower) | (q > self.upper))
+        if len(out):
+            k = int(out[0])
+            return f"out of bounds (coordinate {k} = {q[k]:.4g})"
+        if self._collision_batch(q[None])[0]:
+            return self._explain(q)
+        return "valid"
+
+    def reset_counters(self) -> None:
+        self.checks = 0
+        self.edge_checks = 0
+
+    # --------------------------------------------------------------- metric
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        """A configuration drawn uniformly from the bounds (not checked, not counted)."""
+        return rng.uniform(self.lower, self.upper)
+
+    def distance(self, a, b) -> np.ndarray | float:
+        """Euclidean distance ``‖b - a‖``; broadcasts, e.g. ``(N, dof)`` against ``(dof,)``."""
+        d = np.linalg.norm(np.asarray(b, dtype=float) - np.asarray(a, dtype=float), axis=-1)
+        return float(d) if np.ndim(d) == 0 else d
+
+    def interpolate(self, a, b, t) -> np.ndarray:
+        """``a + t (b - a)``: shape (dof,) for a scalar ``t``, (M, dof) for ``t`` of shape (M,)."""
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        t = np.asarray(t, dtype=float)
+        return a + (t[..., None] if t.ndim else t) * (b - a)
+
+    def __repr__(self) -> str:
+        return (
+            f"PlanningProblem({self.name!r}, dof={self.dof}, start={_fmt(self.start)}, "
+            f"goal={_fmt(self.goal)}, resolution={self.resolution})"
+        )
+
+
+@dataclass
+class Path:
+    """A planner's answer: ``waypoints`` (N, dof) from start to goal, and ``stats``.
+
+    ``stats`` is free-form, e.g. ``{"iterations": 812, "nodes": 240,
+    "checks": 5120, "time": 0.31}``.
+    """
+
+    waypoints: np.ndarray
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        try:
+            self.waypoints = np.array(self.waypoints, dtype=float)
+        except (TypeError, ValueError) as error:
+            raise TypeError(
+                f"Path.waypoints must be an (N, dof) array of numbers, got {self.waypoints!r}"
+            ) from error
+
+    def length(self) -> float:
+        """``Σ_k ‖w_{k+1} - w_k‖``."""
+        waypoints = np.asarray(self.waypoints, dtype=float)
+        if len(waypoints) < 2:
+            return 0.0
+        return float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum())
+
+
+def _limit(problems: list[str], more: int, what: str) -> list[str]:
+    return problems + ([f"... and {more} more {what}"] if more > 0 else [])
+
+
+def verify_path(
+    problem: PlanningProblem,
+    path: object,
+    resolution: float | None = None,
+    tol: float = 1e-6,
+    max_reports: int = 3,
+) -> list[str]:
+    """Problems with ``path`` as a solution of ``problem``; an empty list means valid.
+
+    ``path`` may be a :class:`Path` or anything ``np.array`` turns into an
+    (N, dof) array of numbers; it is converted exactly once and only the
+    resulting float array is checked. Segments are re-checked at
+    ``resolution`` (default: a quarter of the problem's). ``tol`` is the
+    allowed Euclidean distance of the first/last waypoint from start/goal.
+    Never touches the problem's counters.
+    """
+    resolution = problem.resolution / 4 if resolution is None else float(resolution)
+    if path is None:
+        return ["no path was returned (got None)"]
+    raw = path.waypoints if isinstance(path, Path) else path
+    what = "Path.waypoints" if isinstance(path, Path) else "the path"
+    try:
+        array = np.array(raw)
+        if array.dtype.kind not in "biuf":
+            return [
+                f"{what} must be an (N, {problem.dof}) array of real numbers, got "
+                f"{type(raw).__name__} converting to dtype {array.dtype}"
+            ]
+        waypoints = np.array(array, dtype=float)
+    except Exception as error:  # anything a weird object raises is the submission's fault
+        return [
+            f"{what} must be a Path or an (N, {problem.dof}) array of waypoints; converting "
+            f"{type(raw).__name__} failed: {type(error).__name__}: {error}"
+        ]
+    if waypoints.ndim != 2 or waypoints.shape[1] != problem.dof or len(waypoints) < 1:
+        return [
+            f"{what} must have shape (N, {problem.dof}) (N waypoints of {problem.dof} "
+            f"coordinates), got shape {waypoints.shape}"
+        ]
+    bad_rows = np.flatnonzero(~np.all(np.isfinite(waypoints), axis=1))
+    if len(bad_rows):
+        return [f"waypoints {bad_rows[:10].tolist()} contain NaN or inf"]
+
+    problems = []
+    start_error = float(np.linalg.norm(waypoints[0] - problem.start))
+    if not start_error <= tol:
+        problems.append(
+            f"the path starts at {_fmt(waypoints[0])}, not at the start {_fmt(problem.start)} "
+            f"(off by {start_error:.3g} > tolerance {tol:g})"
+        )
+    goal_error = float(np.linalg.norm(waypoints[-1] - problem.goal))
+    if not goal_error <= tol:
+        problems.append(
+            f"the path ends at {_fmt(waypoints[-1])}, not at the goal {_fmt(problem.goal)} "
+            f"(off by {goal_error:.3g} > tolerance {tol:g})"
+        )
+    outside = (waypoints < problem.lower) | (waypoints > problem.upper)
+    out_rows = np.flatnonzero(outside.any(axis=1))
+    reports = []
+    for k in out_rows[:max_reports]:
+        j = int(np.flatnonzero(outside[k])[0])
+        reports.append(
+            f"waypoint {k} = {_fmt(waypoints[k])} leaves the bounds: coordinate {j} = "
+            f"{waypoints[k, j]:.4g} is not in [{problem.lower[j]:.4g}, {problem.upper[j]:.4g}]"
+        )
+    problems += _limit(reports, len(out_rows) - max_reports, "waypoints out of bounds")
+    if len(out_rows):
+        return problems  # segments outside the box cannot be collision-checked meaningfully
+
+    reports, count = [], 0
+    colliding = np.flatnonzero(~problem._valid_uncounted(waypoints))
+    for k in colliding[:max_reports]:
+        reports.append(f"waypoint {k} = {_fmt(waypoints[k])} is {problem.explain(waypoints[k])}")
+    problems += _limit(reports, len(colliding) - max_reports, "colliding waypoints")
+
+    reports = []
+    for k in range(len(waypoints) - 1):
+        if k in colliding or k + 1 in colliding:
+            continue
+        hit = problem.first_invalid_on_edge(waypoints[k], waypoints[k + 1], resolution)
+        if hit is None:
+            continue
+        count += 1
+        if len(reports) < max_reports:
+            t, q = hit
+            reports.append(
+                f"segment {k} (waypoint {k} → {k + 1}) collides at t = {t:.3f}, "
+                f"q = {_fmt(q)}: {problem.explain(q)} (checked at resolution {resolution:g})"
+            )
+    return problems + _limit(reports, count - len(reports), "colliding segments")
