@@ -58,12 +58,16 @@ def main() -> None:
         "labkit in_collision_batch": rate(arm.in_collision_batch, qs),
     }
     fraction = arm.in_collision_batch(qs).mean()
-    print(f"Franka, scene table_clutter ({model.ngeom} geoms), {args.n} random configurations, "
-          f"{100 * fraction:.0f} % in collision, one core")
+    print(
+        f"Franka, scene table_clutter ({model.ngeom} geoms), {args.n} random configurations, "
+        f"{100 * fraction:.0f} % in collision, one core"
+    )
     print(f"{'method':34s} {'checks/s':>10s} {'vs raw':>7s} {'vs naive':>8s} {'vs 44k mesh':>11s}")
     for name, value in rates.items():
-        print(f"{name:34s} {value:10.0f} {value / rates['raw mj_kinematics+mj_collision']:7.2f} "
-              f"{value / rates['naive mj_forward']:8.2f} {value / 44e3:11.2f}")
+        print(
+            f"{name:34s} {value:10.0f} {value / rates['raw mj_kinematics+mj_collision']:7.2f} "
+            f"{value / rates['naive mj_forward']:8.2f} {value / 44e3:11.2f}"
+        )
 
 
 if __name__ == "__main__":

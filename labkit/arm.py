@@ -12,10 +12,9 @@ velocity ``[v; ω]`` of a point (linear rows first).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-
-import math
 
 import mujoco
 import numpy as np
@@ -83,9 +82,15 @@ class FrankaArm:
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None):
         self.model = model
         self.data = data if data is not None else mujoco.MjData(model)
-        missing = [name for name in JOINT_NAMES if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) < 0]
+        missing = [
+            name
+            for name in JOINT_NAMES
+            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) < 0
+        ]
         if missing:
-            raise ValueError(f"the model has no Franka joints {missing}; load it with labkit.load_arm()")
+            raise ValueError(
+                f"the model has no Franka joints {missing}; load it with labkit.load_arm()"
+            )
         joint_ids = [model.joint(name).id for name in JOINT_NAMES]
         self.qpos_adr = np.array([model.jnt_qposadr[j] for j in joint_ids])
         self.dof_adr = np.array([model.jnt_dofadr[j] for j in joint_ids])
@@ -106,10 +111,18 @@ class FrankaArm:
             mujoco.mj_resetDataKeyframe(model, self.data, key)
             mujoco.mj_forward(model, self.data)
 
-        arm_bodies = {model.body(name).id for name in ("link0", *LINK_NAMES, "left_finger", "right_finger")}
-        self.robot_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] in arm_bodies])
+        arm_bodies = {
+            model.body(name).id for name in ("link0", *LINK_NAMES, "left_finger", "right_finger")
+        }
+        self.robot_geoms = np.array(
+            [g for g in range(model.ngeom) if model.geom_bodyid[g] in arm_bodies]
+        )
         self.obstacle_geoms = np.array(
-            [g for g in range(model.ngeom) if model.geom_contype[g] & ENV_CONTYPE and g not in set(self.robot_geoms)]
+            [
+                g
+                for g in range(model.ngeom)
+                if model.geom_contype[g] & ENV_CONTYPE and g not in set(self.robot_geoms)
+            ]
         )
         self._robot_geom_set = frozenset(self.robot_geoms.tolist())
         self._query = mujoco.MjData(model)
@@ -184,7 +197,9 @@ class FrankaArm:
     def fk(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Position (3,) and rotation matrix (3, 3) of the ``ee`` site (tool centre point)."""
         query = self._set(self.check_q(q))
-        return query.site_xpos[self.ee_site].copy(), query.site_xmat[self.ee_site].reshape(3, 3).copy()
+        return query.site_xpos[self.ee_site].copy(), query.site_xmat[self.ee_site].reshape(
+            3, 3
+        ).copy()
 
     def body_pose(self, q, body: str) -> tuple[np.ndarray, np.ndarray]:
         """Position and rotation matrix of the frame of ``body`` (e.g. ``"link4"``, ``"hand"``)."""
@@ -300,7 +315,9 @@ class FrankaArm:
         results = []
         for r in robot_ids:
             for o in obstacle_ids:
-                distance = mujoco.mj_geomDistance(self.model, query, int(r), int(o), distmax, self._fromto)
+                distance = mujoco.mj_geomDistance(
+                    self.model, query, int(r), int(o), distmax, self._fromto
+                )
                 results.append(
                     GeomDistance(
                         robot_geom=self.model.geom(int(r)).name,
@@ -313,13 +330,19 @@ class FrankaArm:
                 )
         return results
 
-    def min_distance(self, q, obstacles: Sequence[str] | None = None, distmax: float = 1.0) -> GeomDistance:
+    def min_distance(
+        self, q, obstacles: Sequence[str] | None = None, distmax: float = 1.0
+    ) -> GeomDistance:
         """The closest robot–obstacle pair at ``q`` (the floor excluded unless named)."""
         if obstacles is None:
             obstacles = [n for n in self.obstacle_names() if n != "floor"]
             if not obstacles:
-                raise ValueError("the scene has no obstacles besides the floor; name the geoms to measure")
-        return min(self.distances(q, obstacles=obstacles, distmax=distmax), key=lambda d: d.distance)
+                raise ValueError(
+                    "the scene has no obstacles besides the floor; name the geoms to measure"
+                )
+        return min(
+            self.distances(q, obstacles=obstacles, distmax=distmax), key=lambda d: d.distance
+        )
 
     # ------------------------------------------------------------ simulation
     @property
@@ -346,8 +369,14 @@ class FrankaArm:
         body_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
         mocap = self.model.body_mocapid[body_id] if body_id >= 0 else -1
         if mocap < 0:
-            valid = [self.model.body(b).name for b in range(self.model.nbody) if self.model.body_mocapid[b] >= 0]
-            raise ValueError(f"{name!r} is not a moving obstacle; moving obstacles: {', '.join(valid) or 'none'}")
+            valid = [
+                self.model.body(b).name
+                for b in range(self.model.nbody)
+                if self.model.body_mocapid[b] >= 0
+            ]
+            raise ValueError(
+                f"{name!r} is not a moving obstacle; moving obstacles: {', '.join(valid) or 'none'}"
+            )
         pos = np.asarray(pos, dtype=float)
         if pos.shape != (3,) or not np.all(np.isfinite(pos)):
             raise ValueError(f"pos must be 3 finite numbers, got {pos!r}")

@@ -43,7 +43,9 @@ __all__ = [
     "robot_xml",
 ]
 
-MODELS_DIR = Path(os.environ.get("LABKIT_MODELS", Path(__file__).resolve().parent.parent / "models"))
+MODELS_DIR = Path(
+    os.environ.get("LABKIT_MODELS", Path(__file__).resolve().parent.parent / "models")
+)
 FRANKA_XML = MODELS_DIR / "franka" / "panda.xml"
 FRANKA_TORQUE_XML = MODELS_DIR / "franka" / "panda_torque.xml"
 QUADRUPED_XML = MODELS_DIR / "quadruped" / "quadruped.xml"
@@ -151,7 +153,9 @@ def add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle, name: str) -> mujoco.M
     """Add ``obstacle`` to ``spec`` as a geom called ``name`` (in a mocap body if moving)."""
     existing = {geom.name for geom in spec.geoms} | {body.name for body in spec.bodies}
     if name in existing:
-        raise ValueError(f"an element called {name!r} already exists in the scene; pick another name")
+        raise ValueError(
+            f"an element called {name!r} already exists in the scene; pick another name"
+        )
     if isinstance(obstacle, Box):
         geom_kwargs = dict(
             type=mujoco.mjtGeom.mjGEOM_BOX,

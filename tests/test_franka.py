@@ -95,7 +95,9 @@ def test_jacobian_matches_finite_differences(arm):
             np.testing.assert_allclose(jac[:3, j], (pos1 - pos0) / eps, atol=1e-5)
             # angular velocity from the skew part of dR R^T
             omega = (rot1 @ rot0.T - np.eye(3)) / eps
-            np.testing.assert_allclose(jac[3:, j], [omega[2, 1], omega[0, 2], omega[1, 0]], atol=1e-5)
+            np.testing.assert_allclose(
+                jac[3:, j], [omega[2, 1], omega[0, 2], omega[1, 0]], atol=1e-5
+            )
 
 
 def test_home_is_collision_free_and_queries_leave_the_simulation_alone(arm):
@@ -112,8 +114,12 @@ def test_collisions_with_the_table_and_self():
     q_down[1] = 1.2  # shoulder forward: the hand goes through the table top
     assert arm.in_collision(q_down)
     assert any("table" in pair for contact in arm.contacts(q_down) for pair in contact[:2])
-    q_self = np.array([-0.29, 1.04, -1.56, -2.92, -0.55, 0.73, -2.37])  # elbow folded: hand at the shoulder
-    assert {"link2"} <= {name.split("_")[0] for contact in arm.contacts(q_self) for name in contact[:2]}
+    q_self = np.array(
+        [-0.29, 1.04, -1.56, -2.92, -0.55, 0.73, -2.37]
+    )  # elbow folded: hand at the shoulder
+    assert {"link2"} <= {
+        name.split("_")[0] for contact in arm.contacts(q_self) for name in contact[:2]
+    }
     flags = arm.in_collision_batch(np.stack([arm.home, q_down]))
     assert flags.tolist() == [False, True]
     assert not arm.edge_free(arm.home, q_down, resolution=0.01)
@@ -137,7 +143,9 @@ def test_distances_agree_with_geometry():
     assert nearest.obstacle_geom == "ball"
     # the witness point on the ball lies on its surface, and the gap is the distance
     assert abs(np.linalg.norm(nearest.obstacle_point - [0.6, 0, 0.5]) - 0.05) < 1e-6
-    assert abs(np.linalg.norm(nearest.obstacle_point - nearest.robot_point) - nearest.distance) < 1e-6
+    assert (
+        abs(np.linalg.norm(nearest.obstacle_point - nearest.robot_point) - nearest.distance) < 1e-6
+    )
     # brute force over all robot geoms agrees on the minimum
     all_pairs = arm.distances(q, obstacles=["ball"])
     assert min(d.distance for d in all_pairs) == nearest.distance

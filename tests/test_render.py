@@ -205,7 +205,7 @@ def test_renderer_is_reused_and_closed(arm):
 
 # ------------------------------------------------------------------ cameras
 def test_unknown_camera_lists_the_cameras(arm):
-    with pytest.raises(ValueError, match="unknown camera 'nope'.*'front', 'side', 'top'"):
+    with pytest.raises(ValueError, match="unknown camera 'nope'.*'front', 'side', 'back', 'top'"):
         render.render_frame(arm, camera="nope", width=W, height=H)
     with pytest.raises(ValueError, match="out of range.*'front'"):
         render.render_frame(arm, camera=17, width=W, height=H)

@@ -1,0 +1,56 @@
+"""Helpers for graded tests: take what a submission returns without trusting it.
+
+A graded test converts every returned value with :func:`returned_array`
+(a float copy that the submission can no longer change, with its shape and
+finiteness checked) before it compares anything, and phrases each failure as
+an ``AssertionError`` whose message is the feedback a student reads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["fmt", "returned_array"]
+
+
+def _shape_text(shape: tuple[int | None, ...]) -> str:
+    inner = ", ".join("n" if s is None else str(s) for s in shape)
+    return f"({inner},)" if len(shape) == 1 else f"({inner})"
+
+
+def returned_array(
+    value, what: str, shape: tuple[int | None, ...] | None = None, finite: bool = True
+) -> np.ndarray:
+    """``value`` as a new float array, or an ``AssertionError`` that says what is wrong.
+
+    ``what`` names the function (``"panda_fk"``); ``shape`` may hold ``None``
+    for any length. The messages read like "panda_fk must return a (4, 4)
+    array, got shape (3,)" and "the result of panda_fk contains NaN".
+    """
+    if value is None:
+        raise AssertionError(f"{what} returned None — is a return statement missing?")
+    try:
+        array = np.array(value, dtype=float, copy=True)
+    except (TypeError, ValueError, OverflowError):
+        raise AssertionError(
+            f"{what} must return an array of numbers, got a {type(value).__name__} that is not one"
+        ) from None
+    if shape is not None and (
+        array.ndim != len(shape)
+        or any(s is not None and s != a for s, a in zip(shape, array.shape, strict=False))
+    ):
+        raise AssertionError(
+            f"{what} must return a {_shape_text(shape)} array, got shape {array.shape}"
+        )
+    if finite and not np.all(np.isfinite(array)):
+        kind = "NaN" if np.any(np.isnan(array)) else "inf"
+        raise AssertionError(f"the result of {what} contains {kind}")
+    return array
+
+
+def fmt(values, digits: int = 4) -> str:
+    """A short, readable rendering of numbers for feedback: ``[0.1, -0.25, 1.0]``."""
+    array = np.asarray(values, dtype=float)
+    return np.array2string(
+        array, precision=digits, suppress_small=True, separator=", ", max_line_width=200
+    )

@@ -1,0 +1,108 @@
+"""Feedback for students: one message per failed test, never a traceback.
+
+The rules (first match wins):
+
+- an ``AssertionError`` raised by the graded test → its message, written for
+  students (pytest's "assert …" explanation is cut off);
+- ``NotImplementedError`` → ``not implemented: <message>``;
+- ``SystemExit`` → ``your code called sys.exit()``;
+- :class:`TimeLimitExceeded` → ``time limit of N s exceeded — an infinite loop?``;
+- a :class:`~labkit.submission.SubmissionError` → its message;
+- any other exception → ``your code raised ValueError: … (warmup.py, line N)``
+  with the last traceback frame inside the submission's file, or "the grader
+  raised …" when no frame is in the submission.
+"""
+
+from __future__ import annotations
+
+import traceback
+from types import TracebackType
+
+from labkit.submission import GraderInterrupt, SubmissionError, submission_file
+
+__all__ = [
+    "MAX_FEEDBACK",
+    "FixtureTimeLimitExceeded",
+    "TimeLimitExceeded",
+    "describe",
+    "time_limit_message",
+    "truncate",
+]
+
+#: longest feedback kept for one test (characters)
+MAX_FEEDBACK = 2000
+
+
+class TimeLimitExceeded(GraderInterrupt):
+    """Raised inside a graded test when its time limit is up.
+
+    A ``BaseException`` so that ``except Exception`` in student code does not
+    swallow it.
+    """
+
+    def __init__(self, limit: float):
+        super().__init__(time_limit_message(limit))
+        self.limit = limit
+
+
+class FixtureTimeLimitExceeded(TimeLimitExceeded, Exception):
+    """:class:`TimeLimitExceeded` during fixture setup or teardown.
+
+    Also an ``Exception``: pytest's fixture bookkeeping only survives
+    ``Exception`` subclasses (a bare ``BaseException`` there corrupts the
+    state of the next test's fixtures).
+    """
+
+
+def time_limit_message(limit: float) -> str:
+    return f"time limit of {limit:g} s exceeded — an infinite loop?"
+
+
+def truncate(text: str, limit: int = MAX_FEEDBACK) -> str:
+    """``text`` cut to ``limit`` characters, saying so."""
+    return text if len(text) <= limit else text[: limit - 15].rstrip() + " … (truncated)"
+
+
+def _location(tb: TracebackType | None) -> tuple[tuple[str, int] | None, bool]:
+    """(display name, line) of the last frame of ``tb`` inside a submission file, if any,
+    and whether the exception was raised there (the innermost frame is in the submission)."""
+    found, innermost = None, False
+    for frame in traceback.extract_tb(tb):
+        info = submission_file(frame.filename)
+        innermost = info is not None
+        if innermost:
+            found = (info[1], frame.lineno)
+    return found, innermost
+
+
+def _assertion_text(error: AssertionError) -> str:
+    text = str(error)
+    # pytest's rewriting appends "\nassert <explanation>" to the message.
+    cut = text.find("\nassert ")
+    if cut >= 0:
+        text = text[:cut]
+    elif text.startswith("assert "):
+        return "a check failed: " + text.splitlines()[0]
+    return text.strip() or "a check failed"
+
+
+def _message(error: BaseException) -> str:
+    text = str(error).strip()
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
+def describe(error: BaseException) -> str:
+    """The student-facing message for ``error`` (see the module docstring)."""
+    where, raised_there = _location(error.__traceback__)
+    if isinstance(error, TimeLimitExceeded | SubmissionError):
+        return truncate(str(error))
+    if isinstance(error, NotImplementedError):
+        return truncate(f"not implemented: {str(error).strip() or 'a function is still a stub'}")
+    if isinstance(error, SystemExit):
+        suffix = f" ({where[0]}, line {where[1]})" if where else ""
+        return f"your code called sys.exit(){suffix}"
+    if isinstance(error, AssertionError) and not raised_there:
+        return truncate(_assertion_text(error))
+    if where is not None:
+        return truncate(f"your code raised {_message(error)} ({where[0]}, line {where[1]})")
+    return truncate(f"the grader raised {_message(error)} while checking your code")

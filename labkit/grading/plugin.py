@@ -1,0 +1,325 @@
+"""pytest plugin for graded tests: points, visibility, time limits, student feedback.
+
+Markers (on a graded test, i.e. one with ``points`` or one in a ``graded/`` folder):
+
+- ``@pytest.mark.points(n)`` — what the test is worth (required in ``graded/``);
+- ``@pytest.mark.visibility(v)`` — Gradescope visibility: ``visible`` (default),
+  ``hidden``, ``after_due_date``, ``after_published``;
+- ``@pytest.mark.time_limit(seconds)`` — wall-clock limit of setup + call +
+  teardown (default :data:`DEFAULT_TIME_LIMIT`), enforced inside the test with
+  ``setitimer`` so that an endless Python loop fails that test alone. Scaled by
+  ``--labkit-time-scale`` (or ``LABKIT_TIME_SCALE``).
+
+Feedback is written for students (see :mod:`labkit.grading.feedback`). With
+``--labkit-results PATH`` every graded test is streamed to ``PATH`` as JSON
+lines (see :mod:`labkit.grading.stream`); a table of points and feedback is
+printed at the end of the run.
+
+The time limit needs ``SIGALRM`` (Linux, macOS) and the main thread; elsewhere
+only :mod:`labkit.grading.runner`'s watchdog applies. Do not combine it with
+pytest-timeout's ``signal`` method, which uses the same signal.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from labkit.grading.feedback import FixtureTimeLimitExceeded, TimeLimitExceeded, describe, truncate
+from labkit.grading.stream import EventWriter
+
+__all__ = ["DEFAULT_TIME_LIMIT", "VISIBILITIES", "GradedInfo", "graded_info"]
+
+DEFAULT_TIME_LIMIT = 60.0
+VISIBILITIES = ("visible", "hidden", "after_due_date", "after_published")
+_MARKERS = (
+    "points(n): points a graded test is worth",
+    "visibility(v): Gradescope visibility: visible, hidden, after_due_date, after_published",
+    "time_limit(seconds): wall-clock limit of a graded test",
+)
+#: how often the alarm repeats once the limit is up (in case student code swallows it)
+_REPEAT = 0.25
+_INFO = pytest.StashKey["GradedInfo"]()
+_OUTCOME = pytest.StashKey["_Outcome"]()
+
+
+@dataclass(frozen=True)
+class GradedInfo:
+    """What the markers of a graded test say (time limit already scaled)."""
+
+    topic: str
+    points: float
+    visibility: str
+    time_limit: float
+
+
+@dataclass
+class _Outcome:
+    start: float
+    deadline: float
+    failure: str | None = None
+    skipped: str | None = None
+    phases: list[str] = field(default_factory=list)
+
+
+def graded_info(item: pytest.Item) -> GradedInfo | None:
+    """The :class:`GradedInfo` of a collected item, or None for an ordinary test."""
+    return item.stash.get(_INFO, None)
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    group = parser.getgroup("labkit", "labkit grading")
+    group.addoption(
+        "--labkit-results",
+        metavar="PATH",
+        default=None,
+        help="append one JSON line per graded test to PATH",
+    )
+    group.addoption(
+        "--labkit-time-scale",
+        metavar="FACTOR",
+        type=float,
+        default=None,
+        help="multiply every time limit by FACTOR (default: $LABKIT_TIME_SCALE or 1)",
+    )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    for line in _MARKERS:
+        config.addinivalue_line("markers", line)
+    config.pluginmanager.register(_Grading(config), "labkit-grading")
+
+
+def _marker_value(item: pytest.Item, name: str, default):
+    marker = item.get_closest_marker(name)
+    if marker is None:
+        return default
+    if len(marker.args) != 1 or marker.kwargs:
+        raise pytest.UsageError(f"{item.nodeid}: @pytest.mark.{name} takes one argument")
+    return marker.args[0]
+
+
+def _number(item: pytest.Item, name: str, value, positive: bool) -> float:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or (value <= 0 if positive else value < 0)
+    ):
+        raise pytest.UsageError(
+            f"{item.nodeid}: @pytest.mark.{name} needs a {'positive' if positive else 'non-negative'} number, got {value!r}"
+        )
+    return float(value)
+
+
+class _Grading:
+    def __init__(self, config: pytest.Config):
+        self.config = config
+        scale = config.getoption("labkit_time_scale")
+        if scale is None:
+            scale = float(os.environ.get("LABKIT_TIME_SCALE", "1") or 1)
+        if not scale > 0:
+            raise pytest.UsageError(f"the time scale must be positive, got {scale}")
+        self.scale = scale
+        path = config.getoption("labkit_results")
+        self.writer = EventWriter(path) if path else None
+        self.rows: dict[str, tuple[GradedInfo, str, str]] = {}
+        self._armed = False
+        self._limit = 0.0
+        self._error: type[TimeLimitExceeded] = TimeLimitExceeded
+        self._previous = None
+        self._can_alarm = (
+            hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
+        )
+        if self._can_alarm:
+            self._previous = signal.signal(signal.SIGALRM, self._on_alarm)
+
+    # ---------------------------------------------------------- collection
+    @pytest.hookimpl(trylast=True)
+    def pytest_collection_modifyitems(self, items: list[pytest.Item]) -> None:
+        for item in items:
+            points = _marker_value(item, "points", None)
+            graded_folder = "graded" in Path(str(item.path)).parts
+            if points is None and not graded_folder:
+                continue
+            if points is None:
+                raise pytest.UsageError(
+                    f"{item.nodeid}: a graded test needs @pytest.mark.points(n)"
+                )
+            visibility = _marker_value(item, "visibility", "visible")
+            if visibility not in VISIBILITIES:
+                raise pytest.UsageError(
+                    f"{item.nodeid}: visibility must be one of {', '.join(VISIBILITIES)}, got {visibility!r}"
+                )
+            limit = _number(
+                item, "time_limit", _marker_value(item, "time_limit", DEFAULT_TIME_LIMIT), True
+            )
+            topic = item.path.stem.removeprefix("test_")
+            item.stash[_INFO] = GradedInfo(
+                topic, _number(item, "points", points, False), visibility, limit * self.scale
+            )
+
+    def pytest_collection_finish(self, session: pytest.Session) -> None:
+        if self.writer is None:
+            return
+        for item in session.items:
+            info = graded_info(item)
+            if info is None:
+                continue
+            function = getattr(item, "function", None)
+            doc = (getattr(function, "__doc__", None) or "").strip().splitlines()
+            self.writer.write(
+                "collected",
+                nodeid=item.nodeid,
+                topic=info.topic,
+                name=item.name,
+                description=doc[0].strip() if doc else "",
+                points=info.points,
+                visibility=info.visibility,
+                time_limit=info.time_limit,
+            )
+
+    # ---------------------------------------------------------- time limit
+    def _on_alarm(self, signum, frame) -> None:
+        if self._armed:
+            raise self._error(self._limit)
+
+    def _arm(self, item: pytest.Item, phase: str) -> None:
+        outcome = item.stash.get(_OUTCOME, None)
+        if outcome is None or not self._can_alarm:
+            return
+        # fixtures get to clean up even after the limit
+        remaining = max(outcome.deadline - time.monotonic(), 1.0 if phase == "teardown" else 0.0)
+        self._limit = graded_info(item).time_limit
+        self._error = TimeLimitExceeded if phase == "call" else FixtureTimeLimitExceeded
+        if remaining <= 0:
+            raise self._error(self._limit)
+        self._armed = True
+        signal.setitimer(signal.ITIMER_REAL, remaining, _REPEAT)
+
+    def _disarm(self) -> None:
+        self._armed = False
+        if self._can_alarm:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+
+    @pytest.hookimpl(wrapper=True)
+    def pytest_runtest_protocol(self, item: pytest.Item, nextitem):
+        info = graded_info(item)
+        if info is None:
+            return (yield)
+        now = time.monotonic()
+        item.stash[_OUTCOME] = _Outcome(start=now, deadline=now + info.time_limit)
+        if self.writer is not None:
+            self.writer.write("start", nodeid=item.nodeid)
+        try:
+            return (yield)
+        finally:
+            self._disarm()
+            outcome = item.stash[_OUTCOME]
+            if self.writer is not None and "teardown" in outcome.phases:
+                passed = outcome.failure is None and outcome.skipped is None
+                feedback = outcome.failure or (
+                    f"skipped: {outcome.skipped}" if outcome.skipped else ""
+                )
+                self.writer.write(
+                    "result",
+                    nodeid=item.nodeid,
+                    outcome="passed" if passed else "failed",
+                    feedback=feedback,
+                    duration=round(time.monotonic() - outcome.start, 4),
+                )
+
+    @pytest.hookimpl(wrapper=True)
+    def pytest_runtest_setup(self, item: pytest.Item):
+        self._arm(item, "setup")
+        try:
+            return (yield)
+        finally:
+            self._disarm()
+
+    @pytest.hookimpl(wrapper=True)
+    def pytest_runtest_call(self, item: pytest.Item):
+        self._arm(item, "call")
+        try:
+            return (yield)
+        finally:
+            self._disarm()
+
+    @pytest.hookimpl(wrapper=True)
+    def pytest_runtest_teardown(self, item: pytest.Item, nextitem):
+        self._arm(item, "teardown")
+        try:
+            return (yield)
+        finally:
+            self._disarm()
+
+    # ------------------------------------------------------------ feedback
+    @pytest.hookimpl(wrapper=True)
+    def pytest_runtest_makereport(self, item: pytest.Item, call: pytest.CallInfo):
+        report = yield
+        outcome = item.stash.get(_OUTCOME, None)
+        if outcome is None:
+            return report
+        outcome.phases.append(call.when)
+        message = None
+        if call.excinfo is not None and report.failed:
+            message = _feedback(call.excinfo)
+            outcome.failure = outcome.failure or message
+        elif report.skipped and outcome.skipped is None:
+            longrepr = report.longrepr
+            outcome.skipped = str(
+                longrepr[2] if isinstance(longrepr, tuple) else longrepr
+            ).removeprefix("Skipped: ")
+        info = graded_info(item)
+        report.user_properties.append(
+            ("labkit", {"points": info.points, "visibility": info.visibility, "feedback": message})
+        )
+        return report
+
+    def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
+        properties = dict(report.user_properties).get("labkit")
+        if properties is None:
+            return
+        info = GradedInfo("", properties["points"], properties["visibility"], 0.0)
+        _, status, feedback = self.rows.get(report.nodeid, (info, "passed", ""))
+        if report.failed and status != "failed":
+            status, feedback = "failed", properties["feedback"] or "failed"
+        elif report.skipped and status == "passed":
+            status, feedback = "failed", "skipped"
+        self.rows[report.nodeid] = (info, status, feedback)
+
+    def pytest_terminal_summary(self, terminalreporter) -> None:
+        if not self.rows:
+            return
+        width = max(len(nodeid.rpartition("::")[2]) for nodeid in self.rows)
+        write = terminalreporter.write_line
+        terminalreporter.section("labkit grades")
+        write(f"{'test':<{width}}  points  max  feedback")
+        score = total = 0.0
+        for nodeid, (info, status, feedback) in self.rows.items():
+            got = info.points if status == "passed" else 0.0
+            score, total = score + got, total + info.points
+            line = (feedback or "ok").splitlines()[0] if feedback or status == "passed" else ""
+            write(
+                f"{nodeid.rpartition('::')[2]:<{width}}  {got:>6g}  {info.points:>3g}  {truncate(line, 100)}"
+            )
+        write(f"{'total':<{width}}  {score:>6g}  {total:>3g}")
+
+    def pytest_unconfigure(self, config: pytest.Config) -> None:
+        self._disarm()
+        if self._can_alarm and self._previous is not None:
+            signal.signal(signal.SIGALRM, self._previous)
+        if self.writer is not None:
+            self.writer.close()
+
+
+def _feedback(excinfo: pytest.ExceptionInfo) -> str:
+    error = excinfo.value
+    if isinstance(error, pytest.fail.Exception):
+        return truncate(str(error.msg))
+    return describe(error)

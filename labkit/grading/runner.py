@@ -1,0 +1,476 @@
+"""Grade a submission: run its graded tests in a subprocess, survive crashes, score them.
+
+:func:`grade` works in two steps, each in a fresh ``python -m pytest``:
+
+1. **collect** ``tests/graded/test_<topic>.py`` (no submission code runs) to
+   learn the tests, their points, visibility and time limits — the scoring
+   side's own list, so the maximum score never depends on the submission;
+2. **run** the selected tests with ``LABKIT_SUBMISSION`` pointing at the
+   submission; the plugin streams a ``start`` and a ``result`` line per test.
+
+If the run dies before every test reported (``os._exit``, a segfault, a kill
+by the watchdog for a test far past its limit), the test that was running is
+recorded as failed — "the Python process died while running this test: exit
+code 1" — and pytest is started again on the tests that remain. Only results
+for collected tests count, and points always come from the collection.
+
+The subprocess runs at the repository root with plugin autoloading off (no
+xdist, no cache), output unbuffered into a pipe of which only the tail is
+kept, and in a session of its own so that everything it started is killed
+when it ends.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from labkit.grading.feedback import time_limit_message, truncate
+from labkit.grading.stream import read_events
+from labkit.submission import ENV_VAR, ROOT
+
+__all__ = [
+    "CollectedTest",
+    "GradeReport",
+    "GradingError",
+    "TestResult",
+    "collect",
+    "grade",
+    "graded_topics",
+    "submission_topics",
+]
+
+#: extra seconds the watchdog allows past a test's limit before it kills the run
+WATCHDOG_GRACE = 3.0
+#: longest the run may go without any test running (start-up, collection)
+IDLE_LIMIT = 120.0
+#: how long a run may linger after its last result (a thread left running) before it is killed
+EXIT_GRACE = 10.0
+_LOG_TAIL = 20_000
+_POLL = 0.02
+
+
+class GradingError(RuntimeError):
+    """The graded tests themselves could not be collected or run (not the submission's fault)."""
+
+
+@dataclass(frozen=True)
+class CollectedTest:
+    """A graded test as the collection saw it."""
+
+    nodeid: str
+    topic: str
+    name: str
+    description: str
+    points: float
+    visibility: str
+    time_limit: float
+
+    @property
+    def title(self) -> str:
+        """The name shown to students: ``topic: description`` (or the test's name)."""
+        return f"{self.topic}: {self.description or self.name}"
+
+
+@dataclass(frozen=True)
+class TestResult:
+    """The outcome of one graded test."""
+
+    __test__ = False  # not a pytest test class
+
+    test: CollectedTest
+    passed: bool
+    feedback: str
+    duration: float
+
+    @property
+    def score(self) -> float:
+        return self.test.points if self.passed else 0.0
+
+
+@dataclass
+class GradeReport:
+    """The grade of one submission: per-test results and the tests that were not run."""
+
+    submission: str
+    results: list[TestResult]
+    not_run: list[CollectedTest] = field(default_factory=list)
+    execution_time: float = 0.0
+    log: str = ""
+
+    @property
+    def score(self) -> float:
+        return sum(result.score for result in self.results)
+
+    @property
+    def max_score(self) -> float:
+        return sum(result.test.points for result in self.results)
+
+    def __repr__(self) -> str:
+        return f"GradeReport(score={self.score:g}, max_score={self.max_score:g}, tests={len(self.results)})"
+
+    def table(self, width: int = 100) -> str:
+        """A plain-text table: test, points, max, feedback (first line of it)."""
+        if not self.results:
+            return "no tests were run"
+        name_width = max(len(r.test.name) for r in self.results) + 2
+        lines = [f"{'test':<{name_width}}{'points':>7}{'max':>5}  feedback"]
+        for topic in dict.fromkeys(r.test.topic for r in self.results):
+            lines.append(f"[{topic}]")
+            for r in (r for r in self.results if r.test.topic == topic):
+                first = (r.feedback.splitlines() or [""])[0] if not r.passed else "ok"
+                lines.append(
+                    f"  {r.test.name:<{name_width - 2}}{r.score:>7g}{r.test.points:>5g}  {truncate(first, width)}"
+                )
+        lines.append(f"{'total':<{name_width}}{self.score:>7g}{self.max_score:>5g}")
+        return "\n".join(lines)
+
+    def to_gradescope(self) -> dict:
+        """Gradescope's ``results.json`` structure."""
+        tests = []
+        for r in self.results:
+            output = r.test.description or r.test.name
+            if not r.passed:
+                output = f"{output}\n{r.feedback}" if r.test.description else r.feedback
+            tests.append(
+                {
+                    "name": r.test.title,
+                    "score": r.score,
+                    "max_score": r.test.points,
+                    "output": truncate(output),
+                    "visibility": r.test.visibility,
+                }
+            )
+        return {
+            "score": self.score,
+            "execution_time": round(self.execution_time, 3),
+            "output": f"{self.score:g} / {self.max_score:g} points",
+            "tests": tests,
+        }
+
+    def write_gradescope(self, path: str | os.PathLike) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_gradescope(), indent=2) + "\n")
+        return path
+
+
+# ------------------------------------------------------------------ topics
+def graded_topics(root: Path = ROOT) -> list[str]:
+    """Topics with graded tests (``tests/graded/test_<topic>.py``)."""
+    return sorted(
+        p.stem.removeprefix("test_") for p in (root / "tests" / "graded").glob("test_*.py")
+    )
+
+
+def submission_topics(folder: str | os.PathLike, root: Path = ROOT) -> list[str]:
+    """The graded topics for which ``folder`` holds a ``<topic>.py``."""
+    return [t for t in graded_topics(root) if (Path(folder) / f"{t}.py").is_file()]
+
+
+def _test_files(topics: Sequence[str], root: Path) -> list[Path]:
+    valid = graded_topics(root)
+    unknown = [t for t in topics if t not in valid]
+    if unknown:
+        raise ValueError(
+            f"no graded tests for {', '.join(unknown)}; graded topics: {', '.join(valid) or 'none'}"
+        )
+    return [root / "tests" / "graded" / f"test_{t}.py" for t in topics]
+
+
+# --------------------------------------------------------------- processes
+def _environment(submission: str | None, scale: float) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST_", "COV_"))}
+    env.update(
+        PYTEST_DISABLE_PLUGIN_AUTOLOAD="1",
+        PYTHONDONTWRITEBYTECODE="1",
+        PYTHONHASHSEED="0",
+        PYTHONUNBUFFERED="1",
+        LABKIT_TIME_SCALE=repr(scale),
+    )
+    env.pop(ENV_VAR, None)
+    if submission is not None:
+        env[ENV_VAR] = submission
+    return env
+
+
+def _pytest_command(root: Path, stream: Path, scale: float, args: Sequence[str]) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "pytest",
+        f"--rootdir={root}",
+        "-p",
+        "labkit.grading.plugin",
+        "-o",
+        "addopts=",
+        "--strict-markers",
+        "-q",
+        "-s",
+        "--tb=short",
+        "-W",
+        "ignore::DeprecationWarning",
+        f"--labkit-results={stream}",
+        f"--labkit-time-scale={scale!r}",
+        *args,
+    ]
+
+
+class _Process:
+    """A pytest subprocess whose output is drained into a bounded tail."""
+
+    def __init__(self, command: list[str], root: Path, env: dict[str, str]):
+        self.tail: collections.deque[bytes] = collections.deque()
+        self._size = 0
+        if os.name == "posix":
+            group = {"start_new_session": True}
+        else:
+            group = {"creationflags": getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)}
+        self.proc = subprocess.Popen(
+            command,
+            cwd=root,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            **group,
+        )
+        self._reader = threading.Thread(target=self._drain, daemon=True)
+        self._reader.start()
+
+    def _drain(self) -> None:
+        for chunk in iter(lambda: self.proc.stdout.read1(65536), b""):
+            self.tail.append(chunk)
+            self._size += len(chunk)
+            while self._size > _LOG_TAIL and len(self.tail) > 1:
+                self._size -= len(self.tail.popleft())
+
+    def kill_group(self) -> None:
+        """Kill the subprocess and, on POSIX, everything in its session."""
+        try:
+            if hasattr(os, "killpg"):
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            elif self.proc.poll() is None:
+                self.proc.kill()
+        except (ProcessLookupError, PermissionError):
+            pass
+
+    def finish(self, timeout: float | None = None) -> int:
+        """Wait for the exit (killing it after ``timeout`` s), kill what it left behind, return the code."""
+        try:
+            code = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.kill_group()
+            code = self.proc.wait()
+        self.kill_group()
+        self._reader.join(timeout=5)
+        self.proc.stdout.close()
+        return code
+
+    def log(self) -> str:
+        return b"".join(self.tail).decode(errors="replace")[-_LOG_TAIL:]
+
+
+def _describe_exit(code: int) -> str:
+    if code < 0:
+        try:
+            return f"killed by signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+# -------------------------------------------------------------- collection
+_collected: dict[tuple, list[CollectedTest]] = {}
+
+
+def collect(
+    topics: Sequence[str], root: Path = ROOT, time_scale: float = 1.0
+) -> list[CollectedTest]:
+    """The graded tests of ``topics``, collected in a subprocess (cached while the files are unchanged)."""
+    root = Path(root).resolve()
+    files = _test_files(topics, root)
+    key = (
+        str(root),
+        time_scale,
+        tuple((str(f), f.stat().st_mtime_ns, f.stat().st_size) for f in files),
+    )
+    if key in _collected:
+        return list(_collected[key])
+    with tempfile.TemporaryDirectory(prefix="labkit-collect-") as tmp:
+        stream = Path(tmp) / "collected.jsonl"
+        command = _pytest_command(root, stream, time_scale, ["--collect-only", *map(str, files)])
+        process = _Process(command, root, _environment(None, time_scale))
+        code = process.finish(timeout=IDLE_LIMIT)
+        events, _ = read_events(stream)
+    tests = [
+        CollectedTest(
+            nodeid=e["nodeid"],
+            topic=e["topic"],
+            name=e["name"],
+            description=e["description"],
+            points=float(e["points"]),
+            visibility=e["visibility"],
+            time_limit=float(e["time_limit"]),
+        )
+        for e in events
+        if e["event"] == "collected"
+    ]
+    if code != 0 or not tests:
+        raise GradingError(
+            f"collecting the graded tests failed ({_describe_exit(code)}):\n{process.log()}"
+        )
+    _collected[key] = tests
+    return list(tests)
+
+
+# ----------------------------------------------------------------- running
+def _submission_value(submission: str | os.PathLike | None) -> str:
+    if submission is None:
+        submission = os.environ.get(ENV_VAR, "").strip() or "exercises"
+    text = str(submission)
+    if text in ("solutions", "exercises"):
+        return text
+    folder = Path(text).expanduser().resolve()
+    if not folder.is_dir():
+        raise ValueError(f"the submission {text} is not a folder")
+    return str(folder)
+
+
+class _Attempt:
+    """One pytest run over the tests that remain; feeds ``results`` from the stream."""
+
+    def __init__(self, by_id: dict[str, CollectedTest], results: dict[str, TestResult]):
+        self.by_id, self.results = by_id, results
+        self.running: str | None = None
+        self.since = time.monotonic()
+        self.killed_for: str | None = None
+
+    def handle(self, events: list[dict]) -> None:
+        for event in events:
+            nodeid = event.get("nodeid")
+            if nodeid not in self.by_id or nodeid in self.results:
+                continue
+            if event["event"] == "start":
+                self.running, self.since = nodeid, time.monotonic()
+            elif event["event"] == "result":
+                self.results[nodeid] = TestResult(
+                    self.by_id[nodeid],
+                    passed=event.get("outcome") == "passed",
+                    feedback=truncate(str(event.get("feedback") or "")),
+                    duration=float(event.get("duration") or 0.0),
+                )
+                self.running, self.since = None, time.monotonic()
+
+    def overdue(self) -> bool:
+        """Whether the running test is far past its limit, or nothing has run for too long."""
+        elapsed = time.monotonic() - self.since
+        if self.running is None:
+            finished = len(self.results) == len(self.by_id)
+            return elapsed > (EXIT_GRACE if finished else IDLE_LIMIT)
+        if elapsed > self.by_id[self.running].time_limit + WATCHDOG_GRACE:
+            self.killed_for = self.running
+            return True
+        return False
+
+    def record_lost(self, code: int) -> None:
+        """The running test when the process ended without reporting it."""
+        if self.running is None or self.running in self.results:
+            return
+        test = self.by_id[self.running]
+        if self.killed_for == self.running:
+            feedback = time_limit_message(test.time_limit)
+        else:
+            feedback = f"the Python process died while running this test: {_describe_exit(code)}"
+        self.results[self.running] = TestResult(
+            test, False, feedback, time.monotonic() - self.since
+        )
+
+
+def _run(
+    tests: list[CollectedTest], submission: str, root: Path, scale: float
+) -> tuple[dict[str, TestResult], str]:
+    by_id = {t.nodeid: t for t in tests}
+    results: dict[str, TestResult] = {}
+    logs = []
+    with tempfile.TemporaryDirectory(prefix="labkit-grade-") as tmp:
+        stream = Path(tmp) / "results.jsonl"
+        offset = 0
+        while len(results) < len(tests):
+            remaining = [t.nodeid for t in tests if t.nodeid not in results]
+            command = _pytest_command(root, stream, scale, ["-p", "no:cacheprovider", *remaining])
+            process = _Process(command, root, _environment(submission, scale))
+            attempt, before = _Attempt(by_id, results), len(results)
+            while process.proc.poll() is None:
+                events, offset = read_events(stream, offset)
+                attempt.handle(events)
+                if attempt.overdue():
+                    process.kill_group()
+                    break
+                time.sleep(_POLL)
+            code = process.finish()
+            events, offset = read_events(stream, offset)
+            attempt.handle(events)
+            attempt.record_lost(code)
+            logs.append(process.log())
+            if len(results) == before:  # no progress: give up on the rest rather than loop
+                feedback = f"the grader could not run this test (pytest {_describe_exit(code)})"
+                for nodeid in remaining:
+                    results.setdefault(nodeid, TestResult(by_id[nodeid], False, feedback, 0.0))
+    return results, "\n".join(logs)[-_LOG_TAIL:]
+
+
+def grade(
+    submission: str | os.PathLike | None = None,
+    topics: Sequence[str] | None = None,
+    *,
+    visibility: Collection[str] | None = None,
+    time_scale: float | None = None,
+    root: str | os.PathLike = ROOT,
+) -> GradeReport:
+    """Grade ``submission`` on the graded tests of ``topics``.
+
+    Args:
+        submission: ``"solutions"``, ``"exercises"`` or a folder holding
+            ``<topic>.py`` files (default: ``$LABKIT_SUBMISSION``, else ``exercises``).
+        topics: the topics to grade (default: the graded topics the
+            submission has a file for; for ``solutions``/``exercises``, all).
+        visibility: run only the tests with one of these visibilities
+            (default: all); the others are listed in ``GradeReport.not_run``.
+        time_scale: factor on every time limit (default ``$LABKIT_TIME_SCALE`` or 1).
+        root: the repository (or student bundle) root.
+    """
+    started = time.monotonic()
+    root = Path(root).resolve()
+    value = _submission_value(submission)
+    if time_scale is None:
+        time_scale = float(os.environ.get("LABKIT_TIME_SCALE", "1") or 1)
+    if topics is None:
+        topics = (
+            graded_topics(root)
+            if value in ("solutions", "exercises")
+            else submission_topics(value, root)
+        )
+        if not topics:
+            expected = ", ".join(f"{t}.py" for t in graded_topics(root))
+            raise ValueError(f"the submission {value} holds none of the graded files ({expected})")
+    tests = collect(list(topics), root, time_scale)
+    selected = [t for t in tests if visibility is None or t.visibility in visibility]
+    results, log = _run(selected, value, root, time_scale) if selected else ({}, "")
+    return GradeReport(
+        submission=value,
+        results=[results[t.nodeid] for t in selected],
+        not_run=[t for t in tests if t not in selected],
+        execution_time=time.monotonic() - started,
+        log=log,
+    )

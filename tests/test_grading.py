@@ -1,0 +1,362 @@
+"""The autograder: which implementation runs, the plugin's feedback, the runner's scores.
+
+Grading runs in subprocesses (as it does for real); the fault fixtures in
+``tests/fixtures/submissions/`` each break one function of the warm-up, and
+exactly the tests of that function must fail, with the feedback a student
+should see. The mutants at the end check that the graded tests catch the
+usual wrong answers.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import sys
+import textwrap
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import labkit
+from labkit import submission
+from labkit.grading import check, runner
+from labkit.grading.cli import main
+from labkit.grading.runner import collect, grade
+from labkit.submission import ROOT, SubmissionError
+
+FIXTURES = ROOT / "tests" / "fixtures" / "submissions"
+GRADED = ROOT / "tests" / "graded" / "test_warmup.py"
+#: graded test name prefix → the function of the warm-up it grades
+FUNCTION_OF = {
+    "test_fk_": "panda_fk",
+    "test_jacobian_": "numerical_jacobian",
+    "test_gravity_": "gravity_compensation",
+}
+#: fixture → (faulted function, feedback every one of its tests must give)
+FAULTS = {
+    "raises": (
+        "panda_fk",
+        r"your code raised ValueError: shapes \(3,\) and \(7,\) not aligned.*\(warmup\.py, line 11\)",
+    ),
+    "wrong_shape": (
+        "numerical_jacobian",
+        r"numerical_jacobian must return a \(\d, \d\) array, got shape \(\d, \d\)",
+    ),
+    "nan": ("gravity_compensation", r"the result of gravity_compensation contains NaN"),
+    "loop": ("gravity_compensation", r"time limit of \d+(\.\d+)? s exceeded — an infinite loop\?"),
+    "sys_exit": ("numerical_jacobian", r"your code called sys\.exit\(\) \(warmup\.py, line 9\)"),
+    "os_exit": ("panda_fk", r"the Python process died while running this test: exit code 1"),
+}
+#: the loop fixture runs under a tenth of the time limits, so that it costs seconds
+LOOP_TIME_SCALE = 0.1
+
+
+def _function(test_name: str) -> str:
+    return next(
+        function for prefix, function in FUNCTION_OF.items() if test_name.startswith(prefix)
+    )
+
+
+def _outcomes(report) -> list[tuple[str, bool, str]]:
+    return [(r.test.nodeid, r.passed, r.feedback) for r in report.results]
+
+
+# -------------------------------------------------------- which implementation runs
+def test_exercise_picks_the_source(monkeypatch):
+    monkeypatch.setenv("LABKIT_SUBMISSION", "solutions")
+    assert Path(labkit.exercise("warmup").__file__) == ROOT / "solutions" / "warmup.py"
+    monkeypatch.delenv("LABKIT_SUBMISSION")
+    assert Path(labkit.exercise("warmup").__file__) == ROOT / "exercises" / "warmup.py"
+    monkeypatch.setenv("LABKIT_SUBMISSION", str(FIXTURES / "nan"))
+    module = labkit.exercise("warmup")
+    assert (
+        module.__name__.startswith("_labkit_submission_") and module.__name__ != "exercises.warmup"
+    )
+    assert np.isnan(module.gravity_compensation(None, np.zeros(7))).all()
+
+
+def test_exercise_errors_are_clear(monkeypatch, tmp_path):
+    with pytest.raises(ValueError, match="unknown topic 'nope'; valid topics: .*warmup"):
+        labkit.exercise("nope")
+    monkeypatch.setenv("LABKIT_SUBMISSION", str(tmp_path / "missing"))
+    with pytest.raises(SubmissionError, match="no such directory"):
+        labkit.exercise("warmup")
+    monkeypatch.setenv("LABKIT_SUBMISSION", str(tmp_path))
+    with pytest.raises(SubmissionError, match=r"the submission has no warmup\.py"):
+        labkit.exercise("warmup")
+    (tmp_path / "warmup.py").write_text("import numpy as np\n\ndef panda_fk(q)\n    return q\n")
+    with pytest.raises(SubmissionError, match=r"syntax error in warmup\.py, line 3"):
+        labkit.exercise("warmup")
+    (tmp_path / "warmup.py").write_text("import numpy as np\nimport not_a_module_of_labkit\n")
+    with pytest.raises(SubmissionError, match=r"ModuleNotFoundError.*\(warmup\.py, line 2\)"):
+        labkit.exercise("warmup")
+    (tmp_path / "warmup.py").write_text("import sys\nsys.exit(3)\n")
+    with pytest.raises(SubmissionError, match=r"called sys\.exit\(\)"):
+        labkit.exercise("warmup")
+
+
+def test_exercise_reloads_an_edited_file(monkeypatch, tmp_path):
+    monkeypatch.setenv("LABKIT_SUBMISSION", str(tmp_path))
+    (tmp_path / "warmup.py").write_text("def panda_fk(q):\n    return 1\n")
+    first = labkit.exercise("warmup")
+    assert first.panda_fk(None) == 1
+    assert labkit.exercise("warmup") is first
+    (tmp_path / "warmup.py").write_text("def panda_fk(q):\n    return 2\n")
+    again = labkit.exercise("warmup")
+    assert again is first and first.panda_fk(None) == 2  # a notebook's reference sees the edit
+    (tmp_path / "warmup.py").write_text("def panda_fk(q):\n    return 3 +\n")
+    with pytest.raises(SubmissionError, match="syntax error"):
+        labkit.exercise("warmup")
+    (tmp_path / "warmup.py").write_text("def panda_fk(q):\n    return 3\n")
+    assert labkit.exercise("warmup") is first and first.panda_fk(None) == 3  # still the same module
+
+
+def test_stub_message_is_one_line(monkeypatch):
+    monkeypatch.delenv("LABKIT_SUBMISSION", raising=False)
+    stub = labkit.exercise("warmup")
+    with pytest.raises(NotImplementedError) as caught:
+        stub.numerical_jacobian(np.sin, np.zeros(1))
+    line = submission.not_implemented_line(caught.value)
+    assert (
+        line
+        == "warmup.numerical_jacobian is not implemented yet: implement it in exercises/warmup.py"
+    )
+    with pytest.raises(NotImplementedError) as caught:
+        stub.panda_fk(np.zeros(7))
+    assert submission.not_implemented_line(caught.value).startswith(
+        "warmup.panda_fk is not implemented yet: implement it in exercises/warmup.py (hint: "
+    )
+    assert submission.not_implemented_line(NotImplementedError("elsewhere")) is None
+
+
+def test_ipython_shows_one_line(monkeypatch, capsys, tmp_path):
+    interactiveshell = pytest.importorskip("IPython.core.interactiveshell")
+    from traitlets.config import Config
+
+    monkeypatch.delenv("LABKIT_SUBMISSION", raising=False)
+    monkeypatch.setenv("IPYTHONDIR", str(tmp_path))
+    config = Config()
+    config.HistoryManager.enabled = False
+    shell = interactiveshell.InteractiveShell.instance(config=config)
+    try:
+        submission._install_ipython_handler()
+        submission._install_ipython_handler()  # once only
+        assert shell.custom_exceptions == (NotImplementedError,)
+        shell.run_cell(
+            "import labkit, numpy as np\nlabkit.exercise('warmup').panda_fk(np.zeros(7))"
+        )
+        out = capsys.readouterr()
+        text = out.out + out.err
+        assert "warmup.panda_fk is not implemented yet: implement it in exercises/warmup.py" in text
+        assert "Traceback" not in text
+        shell.run_cell("raise NotImplementedError('not a stub')")
+        assert "not a stub" in capsys.readouterr().out
+    finally:
+        interactiveshell.InteractiveShell.clear_instance()
+
+
+# ----------------------------------------------------------------- grading
+def test_collection_is_independent_of_the_submission():
+    tests = collect(["warmup"])
+    assert len(tests) == len({t.nodeid for t in tests}) >= 9
+    assert {t.visibility for t in tests} == {"visible", "hidden"}
+    assert all(t.points > 0 and t.time_limit > 0 for t in tests)
+    assert all(t.name.startswith(tuple(FUNCTION_OF)) for t in tests)
+
+
+def test_solutions_get_full_marks_deterministically(tmp_path):
+    report = grade("solutions", ["warmup"])
+    failed = [(r.test.name, r.feedback) for r in report.results if not r.passed]
+    assert not failed, failed
+    assert report.score == report.max_score == sum(t.points for t in collect(["warmup"]))
+    # again, through the command line, with Gradescope's results.json
+    out = tmp_path / "results.json"
+    assert main(["grade", "solutions", "--topic", "warmup", "--out", str(out)]) == 0
+    results = json.loads(out.read_text())
+    assert set(results) >= {"score", "execution_time", "tests"}
+    assert results["score"] == report.score == sum(t["score"] for t in results["tests"])
+    assert [(t["name"], t["score"], t["max_score"], t["visibility"]) for t in results["tests"]] == [
+        (r.test.title, r.score, r.test.points, r.test.visibility) for r in report.results
+    ]
+    for entry in results["tests"]:
+        assert set(entry) == {"name", "score", "max_score", "output", "visibility"}
+        assert isinstance(entry["output"], str) and len(entry["output"]) <= 2000
+        assert entry["visibility"] in ("visible", "hidden", "after_due_date", "after_published")
+    assert len({t["name"] for t in results["tests"]}) == len(results["tests"])
+
+
+def test_stubs_complete_with_zero_points():
+    report = grade("exercises", ["warmup"])
+    assert report.score == 0 and report.max_score > 0
+    assert len(report.results) == len(collect(["warmup"]))
+    for r in report.results:
+        function = _function(r.test.name)
+        assert r.feedback.startswith(
+            f"not implemented: implement {function} in exercises/warmup.py"
+        ), r
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_a_fault_costs_only_its_function(fault):
+    faulted, feedback = FAULTS[fault]
+    scale = LOOP_TIME_SCALE if fault == "loop" else 1.0
+    report = grade(FIXTURES / fault, time_scale=scale)
+    assert len(report.results) == len(collect(["warmup"]))
+    for r in report.results:
+        if _function(r.test.name) == faulted:
+            assert not r.passed and re.fullmatch(feedback, r.feedback), (r.test.name, r.feedback)
+        else:
+            assert r.passed, (r.test.name, r.feedback)
+    lost = sum(r.test.points for r in report.results if _function(r.test.name) == faulted)
+    assert report.score == report.max_score - lost
+
+
+def test_a_loop_at_import_costs_one_time_limit(tmp_path):
+    (tmp_path / "warmup.py").write_text("import numpy as np\n\nwhile True:\n    pass\n")
+    report = grade(tmp_path, time_scale=LOOP_TIME_SCALE)
+    first, *others = report.results
+    assert re.fullmatch(r"time limit of \d+ s exceeded — an infinite loop\?", first.feedback)
+    for r in others:
+        assert r.feedback.startswith("importing warmup.py did not finish: time limit of"), (
+            r.feedback
+        )
+    assert report.score == 0
+
+
+def test_watchdog_kills_what_the_time_limit_cannot_stop(tmp_path, monkeypatch):
+    """A loop with SIGALRM ignored, and a thread that keeps the process alive after the last test."""
+    (tmp_path / "warmup.py").write_text(
+        textwrap.dedent(
+            """\
+            import signal
+            import threading
+            import time
+
+            from solutions.warmup import gravity_compensation, numerical_jacobian
+
+            threading.Thread(target=time.sleep, args=(3600,)).start()
+
+
+            def panda_fk(q):
+                signal.signal(signal.SIGALRM, signal.SIG_IGN)
+                while True:
+                    pass
+            """
+        )
+    )
+    monkeypatch.setattr(runner, "WATCHDOG_GRACE", 0.5)
+    monkeypatch.setattr(runner, "EXIT_GRACE", 0.5)
+    chosen = {"test_fk_homogeneous_transform", "test_jacobian_shape_and_values"}
+    tests = [t for t in collect(["warmup"], time_scale=LOOP_TIME_SCALE) if t.name in chosen]
+    results, _ = runner._run(tests, str(tmp_path), ROOT, LOOP_TIME_SCALE)
+    by_name = {r.test.name: r for r in results.values()}
+    assert not by_name["test_fk_homogeneous_transform"].passed
+    assert "time limit of 1 s exceeded" in by_name["test_fk_homogeneous_transform"].feedback
+    assert by_name["test_jacobian_shape_and_values"].passed
+
+
+def test_check_runs_the_visible_tests_only(capsys):
+    tests = collect(["warmup"])
+    hidden = [t for t in tests if t.visibility != "visible"]
+    report = check("warmup", submission="solutions")
+    assert (
+        report.score
+        == report.max_score
+        == sum(t.points for t in tests if t.visibility == "visible")
+    )
+    assert {t.nodeid for t in report.not_run} == {t.nodeid for t in hidden}
+    out = capsys.readouterr().out
+    assert "total" in out
+    assert (
+        f"{len(hidden)} more tests ({sum(t.points for t in hidden):g} points) are run by the autograder only"
+        in out
+    )
+
+
+def test_cli_usage_errors(capsys):
+    assert main(["grade", str(FIXTURES / "does-not-exist")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert main(["check", "nope"]) == 2
+    assert "no graded tests for nope" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------- mutants
+def _graded_module() -> types.ModuleType:
+    spec = importlib.util.spec_from_file_location("_labkit_graded_warmup", GRADED)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _mutant(old: str, new: str) -> types.ModuleType:
+    """The reference with one edit (which must apply exactly once)."""
+    source = (ROOT / "solutions" / "warmup.py").read_text()
+    assert source.count(old) == 1, f"the mutation {old!r} no longer applies to solutions/warmup.py"
+    module = types.ModuleType("_labkit_mutant")
+    exec(compile(source.replace(old, new), "<mutant>", "exec"), module.__dict__)
+    return module
+
+
+MUTANTS = [
+    # (mutation, graded test that must catch it, words of the feedback)
+    (
+        ("[0.0, 0.0, -np.pi / 2],", "[0.0, 0.0, np.pi / 2],"),
+        "test_fk_matches_mujoco",
+        "TCP position is off",
+    ),
+    (("@ rot_z(HAND_ANGLE) ", ""), "test_fk_matches_mujoco", "off by 45° about the TCP z axis"),
+    (
+        ("rot_z(HAND_ANGLE)", "rot_z(-HAND_ANGLE)"),
+        "test_fk_matches_mujoco",
+        "sign of the hand's rotation",
+    ),
+    ((" @ translate(z=TCP_OFFSET)", ""), "test_fk_matches_mujoco", "TCP offset missing"),
+    (
+        ("np.asarray(f(q - step), dtype=float)", "np.asarray(f(q), dtype=float)"),
+        "test_jacobian_of_fk",
+        "off by",
+    ),
+    (
+        ("step[j] = eps", "step[j] = 1e-6"),
+        "test_jacobian_central_differences",
+        "the eps you are given",
+    ),
+    (("torque -= model", "torque += model"), "test_gravity_matches_mujoco", "sign is flipped"),
+    (
+        ("range(1, model.nbody)", "range(1, model.nbody - 3)"),
+        "test_gravity_matches_mujoco",
+        "torques are off",
+    ),
+    (
+        ("range(1, model.nbody)", "range(1, model.nbody - 3)"),
+        "test_gravity_holds_arm_still",
+        "do not hold",
+    ),
+    (
+        ("torque -= model", "torque -= 0.99 * model"),
+        "test_gravity_holds_arm_still",
+        "do not hold the arm",
+    ),
+    (
+        ("data = scratch_data(arm)", "data = arm.data"),
+        "test_gravity_matches_mujoco",
+        "changed arm.data",
+    ),
+]
+
+
+@pytest.mark.parametrize(("mutation", "test_name", "words"), MUTANTS, ids=lambda v: str(v)[:40])
+def test_graded_tests_catch_wrong_answers(mutation, test_name, words):
+    graded = _graded_module()
+    test = getattr(graded, test_name)
+    arguments = {"warmup": _mutant(*mutation), "arm": labkit.load_arm("empty")}
+    wanted = {
+        name: arguments[name] for name in test.__code__.co_varnames[: test.__code__.co_argcount]
+    }
+    with pytest.raises(AssertionError) as caught:
+        test(**wanted)
+    assert words in str(caught.value)

@@ -1,0 +1,240 @@
+"""The release: ``exercises/`` is generated from ``solutions/`` and no answer leaves with it."""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+import textwrap
+import types
+
+import pytest
+
+from labkit.grading import release
+from labkit.grading.release import ReleaseError, strip_hidden_tests, strip_solutions
+from labkit.grading.runner import collect
+from labkit.submission import ROOT
+
+SOLUTIONS = sorted(p for p in (ROOT / "solutions").glob("*.py") if not p.name.startswith("_"))
+
+
+def test_exercises_are_up_to_date():
+    stale = release.stale_exercises()
+    assert not stale, f"exercises/ is out of date ({', '.join(stale)}): run `labkit release`"
+
+
+def _signatures(source: str) -> dict[str, tuple[str, str | None]]:
+    """Qualified name → (arguments, docstring) of every function and class."""
+    found = {}
+
+    def visit(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+                name = prefix + child.name
+                arguments = ast.dump(child.args) if not isinstance(child, ast.ClassDef) else ""
+                found[name] = (arguments, ast.get_docstring(child))
+                visit(child, name + ".")
+
+    visit(ast.parse(source), "")
+    return found
+
+
+@pytest.mark.parametrize("path", SOLUTIONS, ids=lambda p: p.stem)
+def test_stubs_keep_the_interface(path):
+    source = path.read_text()
+    stub = strip_solutions(source, path.stem)
+    assert ast.get_docstring(ast.parse(stub)) == ast.get_docstring(ast.parse(source))
+    solution_api, stub_api = _signatures(source), _signatures(stub)
+    # functions defined inside solution blocks disappear; everything else is kept as it is
+    assert {k: v for k, v in solution_api.items() if k in stub_api} == stub_api
+    top_level = [name for name in solution_api if "." not in name]
+    assert all(name in stub_api for name in top_level)
+    module = types.ModuleType(f"_stub_{path.stem}")
+    exec(compile(stub, f"exercises/{path.name}", "exec"), module.__dict__)  # importable
+    assert set(getattr(module, "__all__", [])) <= set(vars(module))
+
+
+def test_stub_of_the_warmup_raises_with_its_hint():
+    source = (ROOT / "solutions" / "warmup.py").read_text()
+    module = types.ModuleType("_stub_warmup")
+    exec(compile(strip_solutions(source, "warmup"), "exercises/warmup.py", "exec"), module.__dict__)
+    with pytest.raises(
+        NotImplementedError, match=r"^implement panda_fk in exercises/warmup\.py \(hint: "
+    ):
+        module.panda_fk([0.0] * 7)
+    with pytest.raises(
+        NotImplementedError, match=r"^implement numerical_jacobian in exercises/warmup\.py$"
+    ):
+        module.numerical_jacobian(abs, [0.0])
+
+
+def test_strip_replaces_blocks_at_their_indentation():
+    source = textwrap.dedent(
+        '''\
+        """Doc."""
+
+
+        def helper(x):
+            return 2 * x
+
+
+        def f(x):
+            """Square x."""
+            # BEGIN SOLUTION
+            y = x * x
+            return y
+            # END SOLUTION
+
+
+        class Planner:
+            def plan(self, start):
+                """Plan."""
+                if start:
+                    # BEGIN SOLUTION hint: think "breadth first"
+                    return [start]
+                    # END SOLUTION
+                return []
+        '''
+    )
+    stub = strip_solutions(source, "demo")
+    assert "x * x" not in stub and "[start]" not in stub
+    assert '    raise NotImplementedError("implement f in exercises/demo.py")\n' in stub
+    assert (
+        "            raise NotImplementedError('implement Planner.plan in exercises/demo.py"
+        ' (hint: think "breadth first")\')\n'
+    ) in stub
+    assert "def helper(x):\n    return 2 * x\n" in stub and '"""Square x."""' in stub
+    compile(stub, "demo", "exec")
+
+
+@pytest.mark.parametrize(
+    ("source", "message"),
+    [
+        ("def f():\n    # BEGIN SOLUTION\n    return 1\n", r"line 2: BEGIN SOLUTION without END"),
+        ("def f():\n    return 1\n    # END SOLUTION\n", r"line 3: END SOLUTION without BEGIN"),
+        (
+            "def f():\n    # BEGIN SOLUTION\n    return 1\n  # END SOLUTION\n",
+            r"line 4: .*indented differently",
+        ),
+        (
+            "# BEGIN SOLUTION\nx = 1\n# END SOLUTION\n",
+            r"line 1: a solution block must be inside a function",
+        ),
+        ("def f():\n    # BEGIN SOLUTIONS\n    return 1\n", r"line 2: malformed marker"),
+        ("from solutions.warmup import panda_fk\n", r"line 1: imports from solutions"),
+    ],
+)
+def test_strip_rejects_malformed_sources(source, message):
+    with pytest.raises(ReleaseError, match=message):
+        strip_solutions(source, "demo")
+
+
+def test_strip_hidden_tests():
+    source = textwrap.dedent(
+        """\
+        import pytest
+
+
+        @pytest.mark.points(1)
+        def test_seen():
+            pass
+
+
+        @pytest.mark.points(2)
+        @pytest.mark.visibility("hidden")
+        def test_secret():
+            assert 41 + 1 == 42
+
+
+        @pytest.mark.visibility("after_due_date")
+        class TestLater:
+            def test_x(self):
+                pass
+        """
+    )
+    text, removed = strip_hidden_tests(source)
+    assert removed == ["test_secret", "TestLater"]
+    assert "test_seen" in text and "41 + 1" not in text and "TestLater" not in text
+    compile(text, "t", "exec")
+    module_hidden = 'import pytest\npytestmark = [pytest.mark.visibility("hidden")]\n'
+    assert strip_hidden_tests(module_hidden) == (None, ["<module>"])
+
+
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory):
+    out = tmp_path_factory.mktemp("release") / "student"
+    leaks = release.write_bundle(out)
+    return out, leaks
+
+
+def test_bundle_holds_no_solution_text(bundle):
+    out, leaks = bundle
+    assert not leaks, "solution text in the release:\n" + "\n".join(
+        f"{x.path}: {x.text}" for x in leaks
+    )
+    secrets = release.solution_secrets()
+    assert len(secrets.lines) >= 3 and len(secrets.pairs) >= 10  # the check is not vacuous ...
+    long_line = sorted(secrets.lines)[0]
+    first, second = next(p for p in sorted(secrets.pairs) if not set(p) & secrets.lines)
+    planted = out / "notebooks" / "planted.py"
+    planted.parent.mkdir(exist_ok=True)
+    try:  # ... and it finds what it looks for
+        planted.write_text(f"x = 1\n    {long_line}\n")
+        assert {leak.path for leak in release.find_leaks(out, secrets)} == {"notebooks/planted.py"}
+        planted.write_text(f"{first}\n\n{second}\n")
+        assert {leak.path for leak in release.find_leaks(out, secrets)} == {"notebooks/planted.py"}
+        planted.write_text(
+            f"{first}\nunrelated = 0\n{second}\n"
+        )  # short lines alone are not a leak
+        assert release.find_leaks(out, secrets) == []
+    finally:
+        planted.unlink()
+
+
+def test_bundle_layout(bundle):
+    out, _ = bundle
+    assert not (out / "solutions").exists()
+    assert not (out / "tests" / "fixtures" / "submissions").exists()
+    assert not (out / "tests" / "test_grading.py").exists()
+    assert not (out / "tests" / "test_franka.py").exists()  # it holds the answer to panda_fk
+    for name in ("labkit", "models", "exercises", "tests", "pyproject.toml", "conftest.py"):
+        assert (out / name).exists(), name
+    assert not list(out.rglob("__pycache__"))
+    for path in (ROOT / "exercises").glob("*.py"):
+        assert (out / "exercises" / path.name).read_text() == path.read_text()
+    stamp = json.loads((out / release.RELEASE_STAMP).read_text())
+    hidden = [t for t in collect(["warmup"]) if t.visibility != "visible"]
+    assert stamp["not_in_bundle"]["warmup"] == {
+        "tests": len(hidden),
+        "points": sum(t.points for t in hidden),
+    }
+    graded = (out / "tests" / "graded" / "test_warmup.py").read_text()
+    assert all(f"def {t.name}(" not in graded for t in hidden)
+    assert all(f"def {t.name}(" in graded for t in collect(["warmup"]) if t.visibility == "visible")
+
+
+def test_students_can_check_in_the_bundle(bundle):
+    out, _ = bundle
+    result = subprocess.run(
+        [sys.executable, "-m", "labkit.grading.cli", "check", "warmup"],
+        cwd=out,
+        env={k: v for k, v in __import__("os").environ.items() if k != "LABKIT_SUBMISSION"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert result.returncode == 1, result.stdout + result.stderr  # the stubs score nothing
+    hidden = [t for t in collect(["warmup"]) if t.visibility != "visible"]
+    assert "not implemented: implement panda_fk in exercises/warmup.py" in result.stdout
+    assert f"{len(hidden)} more tests" in result.stdout, result.stdout
+
+
+def test_release_refuses_to_overwrite_other_folders(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(ReleaseError, match="not empty"):
+        release.write_bundle(tmp_path)
+    with pytest.raises(ReleaseError, match="refusing"):
+        release.write_bundle(ROOT)
+    assert (tmp_path / "notes.txt").read_text() == "mine"
