@@ -1,4 +1,5 @@
 """The README's set-up commands are the ones CI runs."""
+# labkit: instructor-only
 
 import re
 from pathlib import Path
