@@ -12,7 +12,6 @@ velocity ``[v; ω]`` of a point (linear rows first).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -20,6 +19,7 @@ import mujoco
 import numpy as np
 
 from labkit.models import ENV_CONTYPE, Obstacle, scene_spec
+from labkit.validation import as_configuration, as_configurations
 
 __all__ = ["FrankaArm", "GeomDistance", "load_arm", "JOINT_NAMES", "LINK_NAMES"]
 
@@ -151,24 +151,11 @@ class FrankaArm:
     # ------------------------------------------------------------ validation
     def check_q(self, q, name: str = "q") -> np.ndarray:
         """``q`` as a float array of shape (7,), or a ``ValueError`` saying what is wrong."""
-        try:
-            array = np.asarray(q, dtype=float)
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"{name} must be 7 joint angles (numbers), got {q!r}") from error
-        if array.shape != (self.ndof,):
-            raise ValueError(f"{name} must have shape (7,), got shape {array.shape}")
-        if not math.isfinite(array.sum()):  # a NaN or inf anywhere makes the sum non-finite
-            raise ValueError(f"{name} must be finite, got {array}")
-        return array
+        return as_configuration(q, self.ndof, name)
 
     def check_batch(self, qs, name: str = "qs") -> np.ndarray:
         """``qs`` as a float array of shape (N, 7)."""
-        array = np.asarray(qs, dtype=float)
-        if array.ndim != 2 or array.shape[1] != self.ndof:
-            raise ValueError(f"{name} must have shape (N, 7), got shape {array.shape}")
-        if not np.all(np.isfinite(array)):
-            raise ValueError(f"{name} must be finite")
-        return array
+        return as_configurations(qs, self.ndof, name)
 
     def within_limits(self, q) -> bool:
         q = self.check_q(q)

@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from labkit.validation import as_configuration, as_configurations
+
 if TYPE_CHECKING:
     from labkit.arm import FrankaArm
     from labkit.world2d import World2D
@@ -140,23 +142,10 @@ class PlanningProblem:
     # ------------------------------------------------------------ validation
     def check_q(self, q, name: str = "q") -> np.ndarray:
         """``q`` as a finite float array of shape (dof,), or a ValueError saying what is wrong."""
-        try:
-            array = np.array(q, dtype=float)
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"{name} must be {self.dof} numbers, got {q!r}") from error
-        if array.shape != (self.dof,):
-            raise ValueError(f"{name} must have shape ({self.dof},), got shape {array.shape}")
-        if not np.all(np.isfinite(array)):
-            raise ValueError(f"{name} must be finite, got {_fmt(array)}")
-        return array
+        return as_configuration(q, self.dof, name)
 
     def _check_batch(self, qs, name: str = "qs") -> np.ndarray:
-        array = np.asarray(qs, dtype=float)
-        if array.ndim != 2 or array.shape[1] != self.dof:
-            raise ValueError(f"{name} must have shape (N, {self.dof}), got shape {array.shape}")
-        if not np.all(np.isfinite(array)):
-            raise ValueError(f"{name} must be finite")
-        return array
+        return as_configurations(qs, self.dof, name)
 
     def _check_endpoint(self, q, name: str) -> np.ndarray:
         q = self.check_q(q, name)

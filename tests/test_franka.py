@@ -185,7 +185,7 @@ def test_position_servos_reach_a_target():
     [
         ([0.0] * 6, "shape (7,)"),
         ([0.0] * 6 + [np.nan], "finite"),
-        ("home", "7 joint angles"),
+        ("home", "7 numbers"),
     ],
 )
 def test_bad_configurations_are_explained(arm, bad, message):

@@ -1,0 +1,41 @@
+"""Input checks shared by the robots and planning problems.
+
+Student code hands these functions whatever it has: lists, arrays of the
+wrong shape, NaNs. Each check returns a float array or raises a ``ValueError``
+that says what was expected and what arrived.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["as_configuration", "as_configurations"]
+
+
+def as_configuration(value, dof: int, name: str = "q") -> np.ndarray:
+    """``value`` as a new finite float array of shape (dof,)."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be {dof} numbers, got {value!r}") from error
+    if array.shape != (dof,):
+        raise ValueError(f"{name} must have shape ({dof},), got shape {array.shape}")
+    # A NaN or inf anywhere makes the sum non-finite; cheaper than np.isfinite().all().
+    if not math.isfinite(array.sum()):
+        raise ValueError(f"{name} must be finite, got {np.array2string(array, precision=4)}")
+    return array
+
+
+def as_configurations(values, dof: int, name: str = "qs") -> np.ndarray:
+    """``values`` as a finite float array of shape (N, dof)."""
+    try:
+        array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be an (N, {dof}) array of numbers") from error
+    if array.ndim != 2 or array.shape[1] != dof:
+        raise ValueError(f"{name} must have shape (N, {dof}), got shape {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} must be finite")
+    return array
