@@ -121,10 +121,9 @@ class FrankaArm:
             [
                 g
                 for g in range(model.ngeom)
-                if model.geom_contype[g] & ENV_CONTYPE and g not in set(self.robot_geoms)
+                if model.geom_contype[g] & ENV_CONTYPE and model.geom_bodyid[g] not in arm_bodies
             ]
         )
-        self._robot_geom_set = frozenset(self.robot_geoms.tolist())
         self._query = mujoco.MjData(model)
         self._fromto = np.zeros(6)
         self._jac = np.zeros((6, model.nv))
