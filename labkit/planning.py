@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import lru_cache, partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -27,11 +27,47 @@ if TYPE_CHECKING:
     from labkit.arm import FrankaArm
     from labkit.world2d import World2D
 
-__all__ = ["PlanningProblem", "Path", "verify_path"]
+__all__ = [
+    "FRANKA_QUERIES",
+    "PlanningProblem",
+    "Path",
+    "franka_problem",
+    "planner_problems",
+    "verify_path",
+]
+
+#: start and goal joint angles of the Franka notebook problems, per scene
+FRANKA_QUERIES: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
+    # from beside the pillar (hand down) to its other side, between the boxes and balls
+    "table_clutter": (
+        (0.158, -0.083, 0.165, -2.08, 0.015, 1.999, 1.102),
+        (1.291, -0.731, -1.318, -2.042, -0.719, 1.761, 2.574),
+    ),
+    # from the lower compartment of the shelf to the middle one, hand pointing in
+    "shelf": (
+        (-0.126, -0.284, -0.049, -2.264, 2.724, 2.701, 1.153),
+        (0.07, -0.06, 0.007, -1.563, -0.849, 3.039, 0.062),
+    ),
+    # from in front of the wall (hand down) to reaching through its window
+    "narrow_passage": (
+        (-0.186, -0.639, -0.524, -2.271, -0.305, 1.693, 0.204),
+        (-0.672, -0.49, 0.63, -2.243, 2.819, 2.834, 1.376),
+    ),
+}
 
 
 def _fmt(q: np.ndarray) -> str:
     return np.array2string(np.asarray(q, dtype=float), precision=3, separator=", ")
+
+
+def _closer_than(world: World2D, margin: float, qs: np.ndarray) -> np.ndarray:
+    """Flags (N,): within ``margin`` of an obstacle (signed distance ``<= margin``)."""
+    return world.signed_distance_batch(qs) <= margin
+
+
+def _penetrates(arm: FrankaArm, depth: float, qs: np.ndarray) -> np.ndarray:
+    """Flags (N,): some contact of the arm at ``q`` penetrates deeper than ``depth``."""
+    return np.array([any(d < -depth for _, _, d in arm.contacts(q)) for q in qs], dtype=bool)
 
 
 @lru_cache(maxsize=256)
@@ -66,7 +102,8 @@ class PlanningProblem:
         collision_batch: Callable[[np.ndarray], np.ndarray],
         resolution: float,
         *,
-        explain: Callable[[np.ndarray], str] | None = None,
+        exact_collision_batch: Callable[[np.ndarray], np.ndarray] | None = None,
+        margin: float = 0.0,
         name: str = "problem",
         world: World2D | None = None,
         arm: FrankaArm | None = None,
@@ -87,7 +124,8 @@ class PlanningProblem:
         self.name = name
         self.world, self.arm = world, arm
         self._collision_batch = collision_batch
-        self._explain = explain or (lambda q: "in collision")
+        self._exact_collision_batch = exact_collision_batch or collision_batch
+        self.margin = float(margin)
         self.start = self._check_endpoint(start, "start")
         self.goal = self._check_endpoint(goal, "goal")
         self.checks = 0
@@ -96,37 +134,60 @@ class PlanningProblem:
     # ---------------------------------------------------------- constructors
     @classmethod
     def from_world(
-        cls, world: World2D, start=None, goal=None, resolution: float = 0.05
+        cls,
+        world: World2D,
+        start=None,
+        goal=None,
+        resolution: float = 0.05,
+        margin: float | None = None,
     ) -> PlanningProblem:
-        """A problem in a :class:`~labkit.world2d.World2D` (start/goal default to the world's)."""
+        """A problem in a :class:`~labkit.world2d.World2D` (start/goal default to the world's).
+
+        A point is valid when its signed distance to every obstacle exceeds
+        ``margin`` (default ``resolution / 2``). Since the signed distance is
+        1-Lipschitz, every point of a segment checked at ``resolution`` is
+        then at least ``margin - resolution / 2 >= 0`` from the obstacles:
+        a segment that passes :meth:`edge_valid` really is collision-free,
+        also near corners. :func:`verify_path` checks the exact obstacles.
+        """
         start = world.start if start is None else start
         goal = world.goal if goal is None else goal
         if start is None or goal is None:
             raise ValueError(f"world {world.name!r} has no default start/goal; pass them")
-
-        def explain(q: np.ndarray) -> str:
-            return "inside obstacle(s) " + ", ".join(world.colliding_obstacles(q))
-
+        margin = resolution / 2 if margin is None else float(margin)
+        if not (math.isfinite(margin) and margin >= 0):
+            raise ValueError(f"margin must be >= 0, got {margin!r}")
         return cls(
             world.lower,
             world.upper,
             start,
             goal,
-            world.in_collision_batch,
+            partial(_closer_than, world, margin),
             resolution,
-            explain=explain,
+            exact_collision_batch=world.in_collision_batch,
+            margin=margin,
             name=world.name,
             world=world,
         )
 
     @classmethod
-    def from_arm(cls, arm: FrankaArm, start, goal, resolution: float = 0.05) -> PlanningProblem:
-        """A joint-space problem for a :class:`~labkit.arm.FrankaArm` (bounds = joint limits)."""
+    def from_arm(
+        cls,
+        arm: FrankaArm,
+        start,
+        goal,
+        resolution: float = 0.05,
+        depth_tolerance: float = 0.005,
+    ) -> PlanningProblem:
+        """A joint-space problem for a :class:`~labkit.arm.FrankaArm` (bounds = joint limits).
 
-        def explain(q: np.ndarray) -> str:
-            pairs = sorted({tuple(sorted((a, b))) for a, b, _ in arm.contacts(q)})
-            return "in collision: " + ", ".join(f"{a}–{b}" for a, b in pairs)
-
+        Planners see any penetrating contact as a collision. Between two
+        collision-free checks a link can still graze a corner; over 72 paths
+        of the reference planners the deepest graze was 0.8 mm. So
+        :func:`verify_path` reports only contacts deeper than
+        ``depth_tolerance`` (5 mm), while a path through an obstacle
+        penetrates by centimetres.
+        """
         return cls(
             arm.lower,
             arm.upper,
@@ -134,10 +195,26 @@ class PlanningProblem:
             goal,
             arm.in_collision_batch,
             resolution,
-            explain=explain,
+            exact_collision_batch=partial(_penetrates, arm, float(depth_tolerance)),
             name="franka",
             arm=arm,
         )
+
+    def _explain(self, q: np.ndarray) -> str:
+        """Why a configuration in bounds collides (a method, not a closure: problems pickle)."""
+        if self.world is not None:
+            inside = self.world.colliding_obstacles(q)
+            if inside:
+                return "inside obstacle(s) " + ", ".join(inside)
+            distance, _ = self.world.distance_and_gradient(q[None])
+            return (
+                f"within the safety margin {self.margin:g} of an obstacle "
+                f"(signed distance {distance[0]:.4g})"
+            )
+        if self.arm is not None:
+            pairs = sorted({tuple(sorted((a, b))) for a, b, _ in self.arm.contacts(q)})
+            return "in collision: " + ", ".join(f"{a}–{b}" for a, b in pairs)
+        return "in collision"
 
     # ------------------------------------------------------------ validation
     def check_q(self, q, name: str = "q") -> np.ndarray:
@@ -164,10 +241,11 @@ class PlanningProblem:
         qs = self._check_batch(qs)
         return np.all((qs >= self.lower) & (qs <= self.upper), axis=1)
 
-    def _valid_uncounted(self, qs: np.ndarray) -> np.ndarray:
+    def _valid_uncounted(self, qs: np.ndarray, exact: bool = False) -> np.ndarray:
         flags = np.all((qs >= self.lower) & (qs <= self.upper), axis=1)
         if flags.any():
-            flags[flags] = ~np.asarray(self._collision_batch(qs[flags]), dtype=bool)
+            collides = self._exact_collision_batch if exact else self._collision_batch
+            flags[flags] = ~np.asarray(collides(qs[flags]), dtype=bool)
         return flags
 
     def is_valid_batch(self, qs) -> np.ndarray:
@@ -207,23 +285,28 @@ class PlanningProblem:
             start, size = start + size, size * 2
         return True
 
-    def first_invalid_on_edge(self, q_a, q_b, resolution: float) -> tuple[float, np.ndarray] | None:
-        """``(t, q(t))`` of the first invalid point along the segment, or None (not counted)."""
+    def first_invalid_on_edge(
+        self, q_a, q_b, resolution: float, exact: bool = False
+    ) -> tuple[float, np.ndarray] | None:
+        """``(t, q(t))`` of the first invalid point along the segment, or None (not counted).
+
+        With ``exact`` the test is the true collision test (no safety margin).
+        """
         points = self.edge_points(q_a, q_b, resolution)
-        bad = np.flatnonzero(~self._valid_uncounted(points))
+        bad = np.flatnonzero(~self._valid_uncounted(points, exact))
         if not len(bad):
             return None
         k = int(bad[0])
         return k / (len(points) - 1), points[k]
 
-    def explain(self, q) -> str:
+    def explain(self, q, exact: bool = False) -> str:
         """Why ``q`` is invalid (out of bounds, or which obstacles / geoms it touches)."""
         q = self.check_q(q)
         out = np.flatnonzero((q < self.lower) | (q > self.upper))
         if len(out):
             k = int(out[0])
             return f"out of bounds (coordinate {k} = {q[k]:.4g})"
-        if self._collision_batch(q[None])[0]:
+        if (self._exact_collision_batch if exact else self._collision_batch)(q[None])[0]:
             return self._explain(q)
         return "valid"
 
@@ -252,6 +335,26 @@ class PlanningProblem:
             f"PlanningProblem({self.name!r}, dof={self.dof}, start={_fmt(self.start)}, "
             f"goal={_fmt(self.goal)}, resolution={self.resolution})"
         )
+
+
+def franka_problem(
+    scene: str, obstacles=(), resolution: float = 0.05, arm: FrankaArm | None = None
+) -> PlanningProblem:
+    """The notebook problem of ``scene`` (a key of :data:`FRANKA_QUERIES`) as a PlanningProblem.
+
+    ``obstacles`` are added to the scene (see :func:`labkit.load_arm`); pass
+    ``arm`` to reuse an arm already loaded in that scene.
+    """
+    if scene not in FRANKA_QUERIES:
+        raise ValueError(
+            f"no Franka query for scene {scene!r}; scenes with queries: {', '.join(FRANKA_QUERIES)}"
+        )
+    if arm is None:
+        from labkit.arm import load_arm
+
+        arm = load_arm(scene, obstacles)
+    start, goal = FRANKA_QUERIES[scene]
+    return PlanningProblem.from_arm(arm, start, goal, resolution)
 
 
 @dataclass
@@ -355,16 +458,18 @@ def verify_path(
         return problems  # segments outside the box cannot be collision-checked meaningfully
 
     reports, count = [], 0
-    colliding = np.flatnonzero(~problem._valid_uncounted(waypoints))
+    colliding = np.flatnonzero(~problem._valid_uncounted(waypoints, exact=True))
     for k in colliding[:max_reports]:
-        reports.append(f"waypoint {k} = {_fmt(waypoints[k])} is {problem.explain(waypoints[k])}")
+        reports.append(
+            f"waypoint {k} = {_fmt(waypoints[k])} is {problem.explain(waypoints[k], exact=True)}"
+        )
     problems += _limit(reports, len(colliding) - max_reports, "colliding waypoints")
 
     reports = []
     for k in range(len(waypoints) - 1):
         if k in colliding or k + 1 in colliding:
             continue
-        hit = problem.first_invalid_on_edge(waypoints[k], waypoints[k + 1], resolution)
+        hit = problem.first_invalid_on_edge(waypoints[k], waypoints[k + 1], resolution, exact=True)
         if hit is None:
             continue
         count += 1
@@ -372,6 +477,33 @@ def verify_path(
             t, q = hit
             reports.append(
                 f"segment {k} (waypoint {k} → {k + 1}) collides at t = {t:.3f}, "
-                f"q = {_fmt(q)}: {problem.explain(q)} (checked at resolution {resolution:g})"
+                f"q = {_fmt(q)}: {problem.explain(q, exact=True)} "
+                f"(checked at resolution {resolution:g})"
             )
     return problems + _limit(reports, count - len(reports), "colliding segments")
+
+
+def planner_problems(
+    problem: PlanningProblem, result: object, function: str, **verify
+) -> list[str]:
+    """What is wrong with ``result`` as the answer of planner ``function``; empty if nothing.
+
+    A planner must return a :class:`Path` whose waypoints pass
+    :func:`verify_path` (``verify`` is passed on to it); a list, an array
+    or None get a message that says what was returned instead.
+    """
+    if result is None:
+        return [f"{function} returned None: it found no path on {problem.name!r}"]
+    if not isinstance(result, Path):
+        hint = (
+            " (wrap the waypoints: return Path(np.array(waypoints), stats))"
+            if isinstance(result, list | tuple | np.ndarray)
+            else ""
+        )
+        return [
+            f"{function} must return a labkit.planning.Path or None, got a "
+            f"{type(result).__name__}{hint}"
+        ]
+    return [
+        f"{function} on {problem.name!r}: {text}" for text in verify_path(problem, result, **verify)
+    ]

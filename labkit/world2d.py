@@ -184,6 +184,26 @@ class Polygon:
 Shape = Rect | Circle | Polygon
 
 
+def _polygon_distance_and_parity(
+    ps: np.ndarray, starts: np.ndarray, ends: np.ndarray, firsts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (N, P) of each point to the boundary of each of P polygons, and inside flags.
+
+    ``starts``/``ends`` (E, 2) are all polygon edges stacked, ``firsts`` (P,)
+    the index of each polygon's first edge. Inside is the even-odd rule.
+    """
+    ab = ends - starts
+    rel = ps[:, None, :] - starts[None]  # (N, E, 2)
+    t = np.clip(np.sum(rel * ab, axis=2) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+    gap = np.linalg.norm(rel - t[..., None] * ab, axis=2)  # (N, E)
+    py = ps[:, 1:2]
+    crosses = (starts[:, 1] > py) != (ends[:, 1] > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = starts[:, 0] + (py - starts[:, 1]) * ab[:, 0] / ab[:, 1]
+    count = np.add.reduceat((crosses & (ps[:, 0:1] < x_cross)).astype(int), firsts, axis=1)
+    return np.minimum.reduceat(gap, firsts, axis=1), count % 2 == 1
+
+
 @dataclass(frozen=True)
 class OccupancyGrid:
     """Square cells of side ``resolution`` covering a world, for grid search.
@@ -261,12 +281,50 @@ class World2D:
         ps = _points(ps)
         return np.all((ps >= self.lower) & (ps <= self.upper), axis=1)
 
+    def _packed(self) -> tuple[np.ndarray, ...]:
+        """Discs ``(centres, radii)``, rectangles ``(lowers, uppers)`` and polygon edges, as arrays.
+
+        Polygon edges are ``(starts, ends, firsts)``: the edges of all polygons
+        stacked, and the index of each polygon's first edge (for ``reduceat``).
+
+        Planners call the point tests with a few points at a time, so one
+        broadcast per obstacle type beats a loop over obstacles. Rebuilt when
+        the obstacle list changes.
+        """
+        key = tuple(map(id, self.obstacles))
+        cached = self.__dict__.get("_packed_cache")
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        circles = [o for o in self.obstacles if isinstance(o, Circle)]
+        rects = [o for o in self.obstacles if isinstance(o, Rect)]
+        polygons = [o.vertices for o in self.obstacles if isinstance(o, Polygon)]
+        sizes = [len(v) for v in polygons]
+        packed = (
+            np.array([c.center for c in circles]).reshape(-1, 2),
+            np.array([c.radius for c in circles]),
+            np.array([r.lower for r in rects]).reshape(-1, 2),
+            np.array([r.upper for r in rects]).reshape(-1, 2),
+            np.concatenate(polygons or [np.zeros((0, 2))]),
+            np.concatenate([np.roll(v, -1, axis=0) for v in polygons] or [np.zeros((0, 2))]),
+            np.cumsum([0] + sizes[:-1]).astype(int),
+        )
+        self.__dict__["_packed_cache"] = (key, packed)
+        return packed
+
     def in_collision_batch(self, ps) -> np.ndarray:
         """Flags (N,): whether each point lies in (or on) some obstacle."""
         ps = _points(ps)
+        centres, radii, lowers, uppers, starts, ends, firsts = self._packed()
         flags = np.zeros(len(ps), dtype=bool)
-        for obstacle in self.obstacles:
-            flags |= obstacle.contains(ps)
+        if len(radii):
+            gaps = np.sum((ps[:, None, :] - centres[None]) ** 2, axis=2)
+            flags |= np.any(gaps <= radii**2, axis=1)
+        if len(lowers):
+            inside = (ps[:, None, :] >= lowers[None]) & (ps[:, None, :] <= uppers[None])
+            flags |= np.any(np.all(inside, axis=2), axis=1)
+        if len(starts):
+            boundary, inside = _polygon_distance_and_parity(ps, starts, ends, firsts)
+            flags |= np.any(inside | (boundary <= 1e-12), axis=1)
         return flags
 
     def in_collision(self, p) -> bool:
@@ -310,7 +368,23 @@ class World2D:
         return best, gradient
 
     def signed_distance_batch(self, ps, include_bounds: bool = False) -> np.ndarray:
-        return self.distance_and_gradient(ps, include_bounds)[0]
+        """Signed distances (N,), as in :meth:`distance_and_gradient` (without the gradient)."""
+        ps = _points(ps)
+        centres, radii, lowers, uppers, starts, ends, firsts = self._packed()
+        best = np.full(len(ps), np.inf)
+        if len(radii):
+            gaps = np.linalg.norm(ps[:, None, :] - centres[None], axis=2) - radii
+            best = np.minimum(best, gaps.min(axis=1))
+        if len(lowers):
+            excess = np.abs(ps[:, None, :] - (lowers + uppers) / 2) - (uppers - lowers) / 2
+            outside = np.linalg.norm(np.maximum(excess, 0.0), axis=2)
+            best = np.minimum(best, (outside + np.minimum(excess.max(axis=2), 0.0)).min(axis=1))
+        if len(starts):
+            boundary, inside = _polygon_distance_and_parity(ps, starts, ends, firsts)
+            best = np.minimum(best, np.where(inside, -boundary, boundary).min(axis=1))
+        if include_bounds:
+            best = np.minimum(best, np.concatenate([ps - self.lower, self.upper - ps], 1).min(1))
+        return best
 
     def signed_distance(self, p, include_bounds: bool = False) -> float:
         return float(self.distance_and_gradient(_point(p)[None], include_bounds)[0][0])

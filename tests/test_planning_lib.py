@@ -110,9 +110,9 @@ def test_make_world_names_and_seeds():
 
 
 # ----------------------------------------------------------------- problems
-def _thin_wall_problem(resolution: float) -> PlanningProblem:
+def _thin_wall_problem(resolution: float, margin: float | None = 0.0) -> PlanningProblem:
     world = World2D((0, 0), (10, 10), [Rect((4.99, 0), (5.01, 10), "thin")])
-    return PlanningProblem.from_world(world, (1, 5), (9, 5), resolution=resolution)
+    return PlanningProblem.from_world(world, (1, 5), (9, 5), resolution=resolution, margin=margin)
 
 
 def test_edge_valid_catches_thin_obstacle_only_at_fine_resolution():
@@ -122,6 +122,40 @@ def test_edge_valid_catches_thin_obstacle_only_at_fine_resolution():
     assert not fine.edge_valid(fine.start, fine.goal)
     problems = verify_path(coarse, Path(np.array([coarse.start, coarse.goal])), resolution=0.005)
     assert len(problems) == 1 and "segment 0" in problems[0] and "thin" in problems[0]
+
+
+def test_default_margin_certifies_edges():
+    # with a margin of half the resolution a coarse check cannot step over the wall
+    assert not _thin_wall_problem(0.75, margin=None).edge_valid((1, 5), (9, 5))
+    for name in ("polygons", "maze", "forest"):
+        problem = PlanningProblem.from_world(make_world(name), resolution=0.2)
+        assert problem.margin == pytest.approx(0.1)
+        rng = np.random.default_rng(5)
+        accepted = 0
+        for _ in range(300):
+            a, b = problem.sample(rng), problem.sample(rng)
+            if problem.edge_valid(a, b):
+                accepted += 1
+                assert problem.first_invalid_on_edge(a, b, 0.002, exact=True) is None, (a, b)
+        assert accepted > 20
+
+
+def test_margin_explained():
+    problem = PlanningProblem.from_world(make_world("maze"), resolution=0.1)
+    assert not problem.is_valid([1.97, 1.0])  # 3 cm from wall_1, inside the 5 cm margin
+    assert "safety margin" in problem.explain([1.97, 1.0])
+    assert problem.explain([1.97, 1.0], exact=True) == "valid"
+    with pytest.raises(ValueError, match="safety margin"):
+        PlanningProblem.from_world(make_world("maze"), (1.97, 1.0), (9, 1), resolution=0.1)
+
+
+def test_problems_pickle():
+    import pickle
+
+    problem = PlanningProblem.from_world(make_world("polygons"), resolution=0.1)
+    copy = pickle.loads(pickle.dumps(problem))
+    points = np.random.default_rng(0).uniform(0, 10, (100, 2))
+    np.testing.assert_array_equal(copy.is_valid_batch(points), problem.is_valid_batch(points))
 
 
 def test_counters_count():
