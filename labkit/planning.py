@@ -383,6 +383,21 @@ class Path:
             return 0.0
         return float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum())
 
+    def resampled(self, step: float) -> np.ndarray:
+        """Configurations (M, dof) along the path, equally spaced by arc length, ``<= step`` apart.
+
+        The waypoints' polyline is sampled at ``M = ceil(length / step) + 1``
+        arc lengths, e.g. for a video at constant joint speed.
+        """
+        if not step > 0:
+            raise ValueError(f"step must be positive, got {step!r}")
+        waypoints = np.asarray(self.waypoints, dtype=float)
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(waypoints, axis=0), axis=1))])
+        if arc[-1] == 0:
+            return waypoints[:1].copy()
+        samples = np.linspace(0.0, arc[-1], math.ceil(arc[-1] / step) + 1)
+        return np.stack([np.interp(samples, arc, column) for column in waypoints.T], axis=1)
+
 
 def _limit(problems: list[str], more: int, what: str) -> list[str]:
     return problems + ([f"... and {more} more {what}"] if more > 0 else [])

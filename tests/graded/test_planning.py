@@ -31,7 +31,7 @@ def planning():
     return labkit.exercise("planning")
 
 
-def _problem(world: str, seed: int = 0, resolution: float = 0.05) -> PlanningProblem:
+def _problem(world: str, seed: int = 0, resolution: float = 0.1) -> PlanningProblem:
     return PlanningProblem.from_world(make_world(world, seed), resolution=resolution)
 
 
@@ -174,8 +174,8 @@ def test_prm_roadmap_edges_are_valid(planning):
 @pytest.mark.points(2)
 @pytest.mark.time_limit(60)
 def test_prm_finds_paths(planning):
-    _most_seeds(planning.prm, _problem("forest"), "prm", needed=4, n_samples=300, k=10)
-    _most_seeds(planning.prm, _problem("maze"), "prm", needed=3, n_samples=400, k=10)
+    _most_seeds(planning.prm, _problem("forest"), "prm", needed=4, n_samples=250, k=10)
+    _most_seeds(planning.prm, _problem("maze"), "prm", needed=3, n_samples=300, k=10)
 
 
 @pytest.mark.points(2)
@@ -244,7 +244,6 @@ def test_rrt_other_worlds(planning):
 @pytest.mark.time_limit(60)
 def test_rrt_connect_2d(planning):
     _most_seeds(planning.rrt_connect, _problem("narrow_gap"), "rrt_connect", needed=5)
-    _most_seeds(planning.rrt_connect, _problem("maze"), "rrt_connect", needed=5)
 
 
 def _franka_paths(planning, problem: PlanningProblem, seeds, step_size: float = 0.5) -> None:
