@@ -208,6 +208,7 @@ def rrt_connect(
     the trees swap roles. Stats: ``{"nodes", "parents", "iterations",
     "checks", "time"}`` of the start tree.
     """
+
     raise NotImplementedError("implement rrt_connect in exercises/planning.py (hint: the connect step can check the whole segment at once with is_valid_batch)")
 
 

@@ -320,7 +320,33 @@ def rrt_connect(
     the trees swap roles. Stats: ``{"nodes", "parents", "iterations",
     "checks", "time"}`` of the start tree.
     """
+
     # BEGIN SOLUTION hint: the connect step can check the whole segment at once with is_valid_batch
+    def connect(tree: Tree, target: np.ndarray) -> int | None:
+        """Grow ``tree`` straight towards ``target``; the index of the node at ``target``, or None.
+
+        The segment from the nearest node to ``target`` is checked once, at the
+        problem's resolution, as one batch; nodes are added every ``step_size``
+        up to the last valid point before the first collision.
+        """
+        near = tree.nearest(target)
+        q_near = tree.nodes[near]
+        points = problem.edge_points(q_near, target)
+        valid = problem.is_valid_batch(points[1:])
+        blocked = np.flatnonzero(~valid)
+        reach = len(points) - 1 if not len(blocked) else int(blocked[0])  # last valid index
+        gap = problem.distance(q_near, target)
+        t_reach = reach / (len(points) - 1)
+        steps = math.floor(t_reach * gap / step_size) if gap > 0 else 0
+        parent = near
+        for k in range(1, steps + 1):
+            parent = tree.add(q_near + (k * step_size / gap) * (target - q_near), parent)
+        if len(blocked):
+            return None
+        if not np.array_equal(tree.nodes[parent], target):
+            parent = tree.add(target.copy(), parent)
+        return parent
+
     started = time.perf_counter()
     trees = [Tree(problem.start), Tree(problem.goal)]
     for iteration in range(1, max_iterations + 1):
@@ -331,7 +357,7 @@ def rrt_connect(
         if not problem.edge_valid(growing.nodes[near], q_new):
             continue
         new = growing.add(q_new, near)
-        reached = _connect(problem, other, q_new, step_size)
+        reached = connect(other, q_new)
         if reached is None:
             continue
         a, b = (new, reached) if growing is trees[0] else (reached, new)
@@ -341,32 +367,6 @@ def rrt_connect(
         )
         return Path(waypoints, stats)
     return None
-
-
-def _connect(problem: PlanningProblem, tree: Tree, target: np.ndarray, step_size: float):
-    """Grow ``tree`` straight towards ``target``; the index of the node at ``target``, or None.
-
-    The segment from the nearest node to ``target`` is checked once, at the
-    problem's resolution, as one batch; nodes are added every ``step_size``
-    up to the last valid point before the first collision.
-    """
-    near = tree.nearest(target)
-    q_near = tree.nodes[near]
-    points = problem.edge_points(q_near, target)
-    valid = problem.is_valid_batch(points[1:])
-    blocked = np.flatnonzero(~valid)
-    reach = len(points) - 1 if not len(blocked) else int(blocked[0])  # last valid index
-    gap = problem.distance(q_near, target)
-    t_reach = reach / (len(points) - 1)
-    steps = math.floor(t_reach * gap / step_size) if gap > 0 else 0
-    parent = near
-    for k in range(1, steps + 1):
-        parent = tree.add(q_near + (k * step_size / gap) * (target - q_near), parent)
-    if len(blocked):
-        return None
-    if not np.array_equal(tree.nodes[parent], target):
-        parent = tree.add(target.copy(), parent)
-    return parent
     # END SOLUTION
 
 

@@ -295,7 +295,8 @@ def test_rrt_star_cost_never_increases(planning):
             f"{np.round(costs, 3).tolist()}: more iterations must never give a longer path "
             "(run all iterations and return the cheapest goal connection)"
         )
-        improved += costs[-1] < costs[0] - 1e-6
+        finite = [cost for cost in costs if np.isfinite(cost)]
+        improved += finite[-1] < finite[0] - 1e-6
     assert improved, "more iterations never shortened the path: is the tree rewired?"
 
 
