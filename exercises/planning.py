@@ -209,7 +209,7 @@ def rrt_connect(
     "checks", "time"}`` of the start tree.
     """
 
-    raise NotImplementedError("implement rrt_connect in exercises/planning.py (hint: the connect step can check the whole segment at once with is_valid_batch)")
+    raise NotImplementedError("implement rrt_connect in exercises/planning.py (hint: in the connect step, problem.first_invalid(points) stops at the first collision)")
 
 
 def rrt_star(

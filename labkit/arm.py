@@ -104,6 +104,10 @@ class FrankaArm:
         self.velocity_limits = VELOCITY_LIMITS.copy()
         self.torque_limits = model.jnt_actfrcrange[joint_ids, 1].copy()
         self.ee_site = model.site("ee").id
+        # With zero geom margins MuJoCo reports a contact only where geoms touch or
+        # penetrate, so any contact is a collision and reading contact.dist (about
+        # 12 µs from Python, as long as the collision itself) can be skipped.
+        self._contact_is_collision = not bool(np.any(model.geom_margin > 0))
 
         key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
         self.home = model.key_qpos[key, self.qpos_adr].copy()
@@ -228,12 +232,19 @@ class FrankaArm:
         return body_id
 
     # ------------------------------------------------------------- collision
+    def _penetrating(self, query: mujoco.MjData) -> bool:
+        """Whether the contacts of ``query`` (``mj_collision`` done) include a collision."""
+        ncon = query.ncon
+        if not ncon:
+            return False
+        # Only robot geoms have contype 1, so every contact involves the robot.
+        return self._contact_is_collision or bool((query.contact.dist[:ncon] < 0).any())
+
     def _colliding(self) -> bool:
-        """Whether the current query state has a penetrating contact involving the robot."""
+        """Whether the current query state has a touching or penetrating contact."""
         query = self._query
         mujoco.mj_collision(self.model, query)
-        # Only robot geoms have contype 1, so every contact involves the robot.
-        return query.ncon > 0 and bool(np.any(query.contact.dist[: query.ncon] < 0))
+        return self._penetrating(query)
 
     def in_collision(self, q) -> bool:
         """Whether the arm at ``q`` penetrates itself or the environment."""
@@ -246,15 +257,35 @@ class FrankaArm:
         query, model = self._sync(), self.model
         qpos = query.qpos[self._qslice]
         kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision
+        penetrating = self._penetrating
         flags = np.zeros(len(qs), dtype=bool)
         for i, q in enumerate(qs):
             qpos[:] = q
             kinematics(model, query)
             collision(model, query)
-            ncon = query.ncon
-            if ncon:
-                flags[i] = bool((query.contact.dist[:ncon] < 0).any())
+            if query.ncon:
+                flags[i] = penetrating(query)
         return flags
+
+    def first_collision(self, qs) -> int:
+        """Index of the first configuration of ``qs`` (N, 7) in collision, or -1 if none.
+
+        Configurations are checked in order and checking stops at the first
+        collision: for a planner that wants to know how far along a segment it
+        can go, cheaper than :meth:`in_collision_batch` of all of them.
+        """
+        qs = self.check_batch(qs)
+        query, model = self._sync(), self.model
+        qpos = query.qpos[self._qslice]
+        kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision
+        penetrating = self._penetrating
+        for i, q in enumerate(qs):
+            qpos[:] = q
+            kinematics(model, query)
+            collision(model, query)
+            if query.ncon and penetrating(query):
+                return i
+        return -1
 
     def edge_free(self, q_a, q_b, resolution: float = 0.02) -> bool:
         """Whether the straight joint-space segment from ``q_a`` to ``q_b`` is collision-free.

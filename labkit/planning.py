@@ -84,14 +84,30 @@ def _bisection_order(steps: int) -> np.ndarray:
     return np.array(order[: steps + 1] if steps > 0 else [0])
 
 
+@lru_cache(maxsize=256)
+def _bisection_fractions(steps: int) -> np.ndarray:
+    """``linspace(0, 1, steps + 1)`` in :func:`_bisection_order` (read-only, cached)."""
+    fractions = np.linspace(0.0, 1.0, steps + 1)[_bisection_order(steps)]
+    fractions.flags.writeable = False
+    return fractions
+
+
 class PlanningProblem:
     """A start/goal query in a box-bounded configuration space with a collision test.
 
     Use :meth:`from_world` or :meth:`from_arm`. ``checks`` counts the
-    configurations checked by :meth:`is_valid`, :meth:`is_valid_batch` and
-    :meth:`edge_valid`, ``edge_checks`` the calls to :meth:`edge_valid`;
-    :meth:`reset_counters` zeroes both.
+    configurations checked by :meth:`is_valid`, :meth:`is_valid_batch`,
+    :meth:`first_invalid` and :meth:`edge_valid`, ``edge_checks`` the calls to
+    :meth:`edge_valid`; :meth:`reset_counters` zeroes both.
+
+    ``first_collision`` (optional) returns the index of the first colliding
+    row of a batch, or -1, checking rows in order and stopping there (e.g.
+    :meth:`FrankaArm.first_collision`); without it, ``collision_batch`` is
+    called on growing chunks of the batch.
     """
+
+    #: size of the first chunk when ``first_collision`` is emulated with ``collision_batch``
+    first_chunk = 4
 
     def __init__(
         self,
@@ -103,6 +119,7 @@ class PlanningProblem:
         resolution: float,
         *,
         exact_collision_batch: Callable[[np.ndarray], np.ndarray] | None = None,
+        first_collision: Callable[[np.ndarray], int] | None = None,
         margin: float = 0.0,
         name: str = "problem",
         world: World2D | None = None,
@@ -125,6 +142,7 @@ class PlanningProblem:
         self.world, self.arm = world, arm
         self._collision_batch = collision_batch
         self._exact_collision_batch = exact_collision_batch or collision_batch
+        self._first_collision_fn = first_collision
         self.margin = float(margin)
         self.start = self._check_endpoint(start, "start")
         self.goal = self._check_endpoint(goal, "goal")
@@ -196,6 +214,7 @@ class PlanningProblem:
             arm.in_collision_batch,
             resolution,
             exact_collision_batch=partial(_penetrates, arm, float(depth_tolerance)),
+            first_collision=arm.first_collision,
             name="franka",
             arm=arm,
         )
@@ -267,23 +286,59 @@ class PlanningProblem:
         steps = max(1, math.ceil(float(np.linalg.norm(q_b - q_a)) / resolution))
         return q_a + np.linspace(0.0, 1.0, steps + 1)[:, None] * (q_b - q_a)
 
+    def _first_collision(self, qs: np.ndarray) -> tuple[int, int]:
+        """(index of the first colliding row of in-bounds ``qs``, or -1; rows checked)."""
+        if self._first_collision_fn is not None:
+            hit = int(self._first_collision_fn(qs))
+            return hit, len(qs) if hit < 0 else hit + 1
+        start, size = 0, self.first_chunk
+        while start < len(qs):
+            chunk = qs[start : start + size]
+            hit = np.flatnonzero(self._collision_batch(chunk))
+            if len(hit):
+                return start + int(hit[0]), start + len(chunk)
+            start, size = start + size, 2 * size
+        return -1, len(qs)
+
+    def first_invalid(self, qs) -> int:
+        """Index of the first invalid row of ``qs`` (N, dof), or -1 if all are valid.
+
+        Rows are checked in order and checking stops at the first invalid one
+        (only checked rows count): how far along a sequence of configurations
+        one can go, for less than :meth:`is_valid_batch` of all of them.
+        """
+        qs = self._check_batch(qs)
+        inside = np.all((qs >= self.lower) & (qs <= self.upper), axis=1)
+        end = len(qs) if inside.all() else int(np.argmin(inside))
+        hit, checked = self._first_collision(qs[:end])
+        self.checks += checked
+        if hit >= 0:
+            return hit
+        if end < len(qs):
+            self.checks += 1  # the row out of bounds
+            return end
+        return -1
+
     def edge_valid(self, q_a, q_b) -> bool:
         """Whether the segment ``q_a → q_b`` is valid at ``self.resolution``.
 
-        Points are checked in batches, ends first and then coarse to fine, and
-        checking stops at the first invalid one (only checked points count).
+        The ends are tested against the bounds (the box is convex, so then the
+        whole segment is inside); then the points are checked for collisions,
+        ends first and then coarse to fine, stopping at the first collision
+        (only checked points count).
         """
-        points = self.edge_points(q_a, q_b)
+        q_a, q_b = self.check_q(q_a, "q_a"), self.check_q(q_b, "q_b")
         self.edge_checks += 1
-        order = _bisection_order(len(points) - 1)
-        start, size = 0, 8
-        while start < len(order):
-            chunk = points[order[start : start + size]]
-            self.checks += len(chunk)
-            if not self._valid_uncounted(chunk).all():
-                return False
-            start, size = start + size, size * 2
-        return True
+        ends = np.stack([q_a, q_b])
+        inside = np.all((ends >= self.lower) & (ends <= self.upper), axis=1)
+        if not inside.all():
+            self.checks += 1 if not inside[0] else 2  # q_a first, as in the order below
+            return False
+        steps = max(1, math.ceil(float(np.linalg.norm(q_b - q_a)) / self.resolution))
+        points = q_a + _bisection_fractions(steps)[:, None] * (q_b - q_a)
+        hit, checked = self._first_collision(points)
+        self.checks += checked
+        return hit < 0
 
     def first_invalid_on_edge(
         self, q_a, q_b, resolution: float, exact: bool = False

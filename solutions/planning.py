@@ -321,27 +321,28 @@ def rrt_connect(
     "checks", "time"}`` of the start tree.
     """
 
-    # BEGIN SOLUTION hint: the connect step can check the whole segment at once with is_valid_batch
+    # BEGIN SOLUTION hint: in the connect step, problem.first_invalid(points) stops at the first collision
     def connect(tree: Tree, target: np.ndarray) -> int | None:
         """Grow ``tree`` straight towards ``target``; the index of the node at ``target``, or None.
 
-        The segment from the nearest node to ``target`` is checked once, at the
-        problem's resolution, as one batch; nodes are added every ``step_size``
-        up to the last valid point before the first collision.
+        The segment from the nearest node to ``target`` is checked at the
+        problem's resolution from the near end up to its first invalid point
+        (``first_invalid``; checking the rest of a blocked segment would be
+        wasted); nodes are added every ``step_size`` up to the last valid point
+        before the first collision.
         """
         near = tree.nearest(target)
         q_near = tree.nodes[near]
         points = problem.edge_points(q_near, target)
-        valid = problem.is_valid_batch(points[1:])
-        blocked = np.flatnonzero(~valid)
-        reach = len(points) - 1 if not len(blocked) else int(blocked[0])  # last valid index
+        n = len(points) - 1
+        hit = problem.first_invalid(points[1:])  # points[hit + 1] is the first invalid one
+        reach = n if hit < 0 else hit  # the last valid index
         gap = problem.distance(q_near, target)
-        t_reach = reach / (len(points) - 1)
-        steps = math.floor(t_reach * gap / step_size) if gap > 0 else 0
+        steps = math.floor(reach / n * gap / step_size) if gap > 0 else 0
         parent = near
         for k in range(1, steps + 1):
             parent = tree.add(q_near + (k * step_size / gap) * (target - q_near), parent)
-        if len(blocked):
+        if reach < n:
             return None
         if not np.array_equal(tree.nodes[parent], target):
             parent = tree.add(target.copy(), parent)
