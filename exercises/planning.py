@@ -98,7 +98,8 @@ class Tree:
 
     def nearest(self, q: np.ndarray) -> int:
         """Index of the node closest to ``q`` (Euclidean)."""
-        return int(np.argmin(np.sum((self.nodes - q) ** 2, axis=1)))
+        gaps = self.nodes - q
+        return int(np.einsum("ij,ij->i", gaps, gaps).argmin())
 
     def near(self, q: np.ndarray, radius: float) -> np.ndarray:
         """Indices of the nodes within ``radius`` of ``q``."""

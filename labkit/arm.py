@@ -274,7 +274,10 @@ class FrankaArm:
         collision: for a planner that wants to know how far along a segment it
         can go, cheaper than :meth:`in_collision_batch` of all of them.
         """
-        qs = self.check_batch(qs)
+        return self._first_collision_unchecked(self.check_batch(qs))
+
+    def _first_collision_unchecked(self, qs: np.ndarray) -> int:
+        """:meth:`first_collision` of a float (N, 7) array (for callers that validated it)."""
         query, model = self._sync(), self.model
         qpos = query.qpos[self._qslice]
         kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision

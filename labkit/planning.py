@@ -214,7 +214,7 @@ class PlanningProblem:
             arm.in_collision_batch,
             resolution,
             exact_collision_batch=partial(_penetrates, arm, float(depth_tolerance)),
-            first_collision=arm.first_collision,
+            first_collision=arm._first_collision_unchecked,  # edge points are made here
             name="franka",
             arm=arm,
         )
@@ -329,13 +329,16 @@ class PlanningProblem:
         """
         q_a, q_b = self.check_q(q_a, "q_a"), self.check_q(q_b, "q_b")
         self.edge_checks += 1
-        ends = np.stack([q_a, q_b])
-        inside = np.all((ends >= self.lower) & (ends <= self.upper), axis=1)
-        if not inside.all():
-            self.checks += 1 if not inside[0] else 2  # q_a first, as in the order below
+        lower, upper = self.lower, self.upper
+        if not ((q_a >= lower).all() and (q_a <= upper).all()):
+            self.checks += 1
             return False
-        steps = max(1, math.ceil(float(np.linalg.norm(q_b - q_a)) / self.resolution))
-        points = q_a + _bisection_fractions(steps)[:, None] * (q_b - q_a)
+        if not ((q_b >= lower).all() and (q_b <= upper).all()):
+            self.checks += 2  # q_a first, as in the order below
+            return False
+        delta = q_b - q_a
+        steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / self.resolution))
+        points = q_a + _bisection_fractions(steps)[:, None] * delta
         hit, checked = self._first_collision(points)
         self.checks += checked
         return hit < 0
@@ -372,7 +375,8 @@ class PlanningProblem:
     # --------------------------------------------------------------- metric
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         """A configuration drawn uniformly from the bounds (not checked, not counted)."""
-        return rng.uniform(self.lower, self.upper)
+        # bitwise the same numbers as rng.uniform(lower, upper), for a third of the cost
+        return self.lower + (self.upper - self.lower) * rng.random(self.dof)
 
     def distance(self, a, b) -> np.ndarray | float:
         """Euclidean distance ``‖b - a‖``; broadcasts, e.g. ``(N, dof)`` against ``(dof,)``."""

@@ -95,7 +95,8 @@ class Tree:
 
     def nearest(self, q: np.ndarray) -> int:
         """Index of the node closest to ``q`` (Euclidean)."""
-        return int(np.argmin(np.sum((self.nodes - q) ** 2, axis=1)))
+        gaps = self.nodes - q
+        return int(np.einsum("ij,ij->i", gaps, gaps).argmin())
 
     def near(self, q: np.ndarray, radius: float) -> np.ndarray:
         """Indices of the nodes within ``radius`` of ``q``."""
@@ -260,10 +261,11 @@ def steer(q_from, q_to, step_size: float) -> np.ndarray:
     """
     # BEGIN SOLUTION
     q_from, q_to = np.asarray(q_from, dtype=float), np.asarray(q_to, dtype=float)
-    gap = float(np.linalg.norm(q_to - q_from))
+    delta = q_to - q_from
+    gap = math.sqrt(float(delta @ delta))
     if gap <= step_size:
         return q_to.copy()
-    return q_from + (step_size / gap) * (q_to - q_from)
+    return q_from + (step_size / gap) * delta
     # END SOLUTION
 
 

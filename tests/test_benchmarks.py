@@ -1,0 +1,37 @@
+"""Smoke test of benchmarks/planning.py: it runs and prints its table (no timing assertions).
+
+OMPL is in the ``bench`` extra, not ``dev``, so where it is missing (CI) the test is skipped.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_planning_benchmark_runs() -> None:
+    pytest.importorskip("ompl")
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "planning.py"),
+            "--quick",
+            "--pairs",
+            "1",
+            "--scenes",
+            "table_clutter",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "table_clutter: 1 problems" in result.stdout, result.stdout
+    assert "planner   solved  t med ms" in result.stdout, result.stdout
+    assert "time labkit/OMPL" in result.stdout, result.stdout
