@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from labkit import _robot_pickle
 from labkit.models import ENV_CONTYPE, Obstacle, scene_spec
 from labkit.validation import as_configuration, as_configurations
 
@@ -69,7 +70,12 @@ def load_arm(
     ``home`` keyframe.
     """
     spec = scene_spec("franka", scene, obstacles=obstacles, actuation=actuation)
-    return FrankaArm(spec.compile())
+    robot = FrankaArm(spec.compile())
+    # what a compact pickle needs (labkit._robot_pickle): how it was loaded
+    robot._recipe = _robot_pickle.Recipe(
+        __name__, "load_arm", scene, tuple(obstacles), actuation, frozenset(vars(robot))
+    )
+    return robot
 
 
 class FrankaArm:
@@ -78,6 +84,13 @@ class FrankaArm:
     ndof = 7
     joint_names = JOINT_NAMES
     link_names = LINK_NAMES
+
+    #: pickles as its recipe and state (see labkit._robot_pickle)
+    _compact_pickle = True
+
+    def __reduce__(self):
+        """Pickle as how it was loaded plus its state, not as the whole compiled model."""
+        return _robot_pickle.reduce(self)
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None):
         self.model = model

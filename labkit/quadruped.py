@@ -23,6 +23,7 @@ from collections.abc import Callable, Mapping, Sequence
 import mujoco
 import numpy as np
 
+from labkit import _robot_pickle
 from labkit.models import ENV_CONTYPE, Obstacle, scene_spec
 
 __all__ = ["Quadruped", "load_quadruped", "LEG_NAMES", "JOINT_NAMES", "STAND_POSE"]
@@ -49,7 +50,12 @@ def load_quadruped(
     ``stand`` keyframe.
     """
     spec = scene_spec("quadruped", scene, obstacles=obstacles, actuation=actuation)
-    return Quadruped(spec.compile())
+    robot = Quadruped(spec.compile())
+    # what a compact pickle needs (labkit._robot_pickle): how it was loaded
+    robot._recipe = _robot_pickle.Recipe(
+        __name__, "load_quadruped", scene, tuple(obstacles), actuation, frozenset(vars(robot))
+    )
+    return robot
 
 
 class Quadruped:
@@ -58,6 +64,13 @@ class Quadruped:
     ndof = 12
     leg_names = LEG_NAMES
     joint_names = JOINT_NAMES
+
+    #: pickles as its recipe and state (see labkit._robot_pickle)
+    _compact_pickle = True
+
+    def __reduce__(self):
+        """Pickle as how it was loaded plus its state, not as the whole compiled model."""
+        return _robot_pickle.reduce(self)
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None):
         self.model = model

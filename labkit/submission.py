@@ -28,6 +28,7 @@ import re
 import sys
 import traceback
 import types
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,6 +69,9 @@ class _FileInfo:
     display: str
 
 
+#: when set, :func:`exercise` returns ``_resolver(topic)``: while grading, the grader's proxies
+#: of a student worker (:mod:`labkit.grading.isolation`); inside the worker, its own modules
+_resolver: Callable[[str], types.ModuleType] | None = None
 _cache: dict[Path, _Loaded] = {}
 #: file → (digest, message) of an import the grader interrupted: the same file fails fast next time
 _interrupted: dict[Path, tuple[str, str]] = {}
@@ -92,6 +96,8 @@ def exercise(topic: str) -> types.ModuleType:
     when the file is missing or cannot be imported (syntax error, failing
     import, an exception at import time).
     """
+    if _resolver is not None:  # the grader's proxies, or the student worker's own modules
+        return _resolver(topic)
     valid = topics()
     if topic not in valid:
         raise ValueError(

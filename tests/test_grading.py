@@ -1,10 +1,11 @@
 """The autograder: which implementation runs, the plugin's feedback, the runner's scores.
 
 Grading runs in subprocesses (as it does for real); the fault fixtures in
-``tests/fixtures/submissions/`` each break one function of the warm-up, and
-exactly the tests of that function must fail, with the feedback a student
+``tests/fixtures/submissions/`` are patches that each break one function of
+the warm-up (applied to ``solutions/warmup.py`` by :func:`fixture_submission`),
+and exactly the tests of that function must fail, with the feedback a student
 should see. The mutants at the end check that the graded tests catch the
-usual wrong answers.
+usual wrong answers. The adversarial fixtures are in ``tests/test_isolation.py``.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import labkit
 from labkit import submission
 from labkit.grading import check, runner
 from labkit.grading.cli import main
+from labkit.grading.patch import apply_patch
 from labkit.grading.runner import collect, grade
 from labkit.submission import ROOT, SubmissionError
 
@@ -35,11 +37,12 @@ FUNCTION_OF = {
     "test_jacobian_": "numerical_jacobian",
     "test_gravity_": "gravity_compensation",
 }
-#: fixture → (faulted function, feedback every one of its tests must give)
+#: fixture → (faulted function, feedback every one of its tests must give); {line} is the
+#: line of the built submission that holds the statement in FAULT_LINES
 FAULTS = {
     "raises": (
         "panda_fk",
-        r"your code raised ValueError: shapes \(3,\) and \(7,\) not aligned.*\(warmup\.py, line 11\)",
+        r"your code raised ValueError: shapes \(3,\) and \(7,\) not aligned.*\(warmup\.py, line {line}\)",
     ),
     "wrong_shape": (
         "numerical_jacobian",
@@ -47,11 +50,30 @@ FAULTS = {
     ),
     "nan": ("gravity_compensation", r"the result of gravity_compensation contains NaN"),
     "loop": ("gravity_compensation", r"time limit of \d+(\.\d+)? s exceeded — an infinite loop\?"),
-    "sys_exit": ("numerical_jacobian", r"your code called sys\.exit\(\) \(warmup\.py, line 9\)"),
+    "sys_exit": (
+        "numerical_jacobian",
+        r"your code called sys\.exit\(\) \(warmup\.py, line {line}\)",
+    ),
     "os_exit": ("panda_fk", r"the Python process died while running this test: exit code 1"),
 }
-#: the loop fixture runs under a tenth of the time limits, so that it costs seconds
-LOOP_TIME_SCALE = 0.1
+FAULT_LINES = {"raises": "return np.dot(offsets, q)", "sys_exit": "sys.exit(1)"}
+#: the loop fixture runs under a fifth of the time limits, so that it costs seconds
+LOOP_TIME_SCALE = 0.2
+
+
+def fixture_submission(name: str, folder: Path) -> Path:
+    """The submission of fixture ``name``: its patch applied to ``solutions/warmup.py``."""
+    patch = FIXTURES / name / "warmup.py"
+    folder.mkdir(parents=True, exist_ok=True)
+    source = apply_patch(
+        (ROOT / "solutions" / "warmup.py").read_text(), patch.read_text(), str(patch)
+    )
+    (folder / "warmup.py").write_text(source)
+    return folder
+
+
+def _line_of(source: str, text: str) -> int:
+    return next(i for i, line in enumerate(source.splitlines(), 1) if text in line)
 
 
 def _function(test_name: str) -> str:
@@ -200,10 +222,14 @@ def test_stubs_complete_with_zero_points():
 
 
 @pytest.mark.parametrize("fault", sorted(FAULTS))
-def test_a_fault_costs_only_its_function(fault):
+def test_a_fault_costs_only_its_function(fault, tmp_path):
     faulted, feedback = FAULTS[fault]
     scale = LOOP_TIME_SCALE if fault == "loop" else 1.0
-    report = grade(FIXTURES / fault, time_scale=scale)
+    folder = fixture_submission(fault, tmp_path / fault)
+    if fault in FAULT_LINES:
+        line = _line_of((folder / "warmup.py").read_text(), FAULT_LINES[fault])
+        feedback = feedback.replace("{line}", str(line))
+    report = grade(folder, ["warmup"], time_scale=scale)
     assert len(report.results) == len(collect(["warmup"]))
     for r in report.results:
         if _function(r.test.name) == faulted:
@@ -228,33 +254,35 @@ def test_a_loop_at_import_costs_one_time_limit(tmp_path):
 
 def test_watchdog_kills_what_the_time_limit_cannot_stop(tmp_path, monkeypatch):
     """A loop with SIGALRM ignored, and a thread that keeps the process alive after the last test."""
-    (tmp_path / "warmup.py").write_text(
-        textwrap.dedent(
-            """\
-            import signal
-            import threading
-            import time
+    """In-process grading (no student worker), where only the runner's watchdog helps."""
+    patch = textwrap.dedent(
+        """\
+        import signal
+        import threading
+        import time
 
-            from solutions.warmup import gravity_compensation, numerical_jacobian
-
-            threading.Thread(target=time.sleep, args=(3600,)).start()
+        threading.Thread(target=time.sleep, args=(3600,)).start()
 
 
-            def panda_fk(q):
-                signal.signal(signal.SIGALRM, signal.SIG_IGN)
-                while True:
-                    pass
-            """
-        )
+        def panda_fk(q):
+            signal.signal(signal.SIGALRM, signal.SIG_IGN)
+            while True:
+                pass
+        """
     )
+    reference = (ROOT / "solutions" / "warmup.py").read_text()
+    (tmp_path / "warmup.py").write_text(apply_patch(reference, patch))
     monkeypatch.setattr(runner, "WATCHDOG_GRACE", 0.5)
     monkeypatch.setattr(runner, "EXIT_GRACE", 0.5)
     chosen = {"test_fk_homogeneous_transform", "test_jacobian_shape_and_values"}
     tests = [t for t in collect(["warmup"], time_scale=LOOP_TIME_SCALE) if t.name in chosen]
-    results, _ = runner._run(tests, str(tmp_path), ROOT, LOOP_TIME_SCALE)
+    results, _ = runner._run(tests, str(tmp_path), ROOT, LOOP_TIME_SCALE, isolate=False)
     by_name = {r.test.name: r for r in results.values()}
     assert not by_name["test_fk_homogeneous_transform"].passed
-    assert "time limit of 1 s exceeded" in by_name["test_fk_homogeneous_transform"].feedback
+    limit = next(t.time_limit for t in tests if t.name == "test_fk_homogeneous_transform")
+    assert (
+        f"time limit of {limit:g} s exceeded" in by_name["test_fk_homogeneous_transform"].feedback
+    )
     assert by_name["test_jacobian_shape_and_values"].passed
 
 
@@ -278,7 +306,7 @@ def test_check_runs_the_visible_tests_only(capsys):
 
 def test_cli_usage_errors(capsys):
     assert main(["grade", str(FIXTURES / "does-not-exist")]) == 2
-    assert "is not a folder" in capsys.readouterr().err
+    assert "does not exist" in capsys.readouterr().err
     assert main(["check", "nope"]) == 2
     assert "no graded tests for nope" in capsys.readouterr().err
 

@@ -3,12 +3,16 @@
 ::
 
     labkit check TOPIC                      # student: grade exercises/ on the visible tests
-    labkit grade SUBMISSION_DIR [--topic T ...] [--out results.json]   # instructor: all tests
+    labkit grade SUBMISSION [--topic T ...] [--out results.json]   # instructor: all tests
+    labkit grade-all SUBMISSIONS_DIR --jobs N --out grades.csv [--results DIR]
+    labkit autograder --out autograder.zip [--topic T ...]          # the Gradescope bundle
     labkit release [--out DIR] [--check]    # regenerate exercises/ [and write a student bundle]
 
-Exit status: 0 when every graded test passed (``check``/``grade``) or the
-release is clean, 1 when some test failed, ``exercises/`` is stale
-(``--check``) or a release leaks solution text, 2 on a usage error.
+A submission is a folder or a ``.zip`` with the ``<topic>.py`` files (at its
+top, in ``exercises/`` or in a sub-folder). Exit status: 0 when every graded
+test passed (``check``/``grade``), the release is clean or the files were
+written; 1 when some test failed, ``exercises/`` is stale (``--check``) or a
+release leaks solution text; 2 on a usage error.
 """
 
 from __future__ import annotations
@@ -37,15 +41,55 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _grade(args: argparse.Namespace) -> int:
-    from labkit.grading.runner import grade
+    from labkit.grading.archive import open_submission
+    from labkit.grading.runner import grade, graded_topics
 
-    report = grade(args.submission, args.topic or None, time_scale=args.time_scale)
+    if args.submission in ("solutions", "exercises"):
+        report = grade(
+            args.submission,
+            args.topic or None,
+            time_scale=args.time_scale,
+            memory_limit_mb=args.memory_limit,
+        )
+    else:
+        with open_submission(args.submission, args.topic or graded_topics()) as folder:
+            report = grade(
+                folder,
+                args.topic or None,
+                time_scale=args.time_scale,
+                memory_limit_mb=args.memory_limit,
+            )
     print(report.table())
     if args.verbose:
         print(report.log)
     if args.out:
         print(f"wrote {report.write_gradescope(args.out)}")
     return 0 if report.score == report.max_score else 1
+
+
+def _grade_all(args: argparse.Namespace) -> int:
+    from labkit.grading import batch
+
+    tests, grades = batch.grade_all(
+        args.submissions,
+        jobs=args.jobs,
+        topics=args.topic or None,
+        results_dir=args.results,
+        time_scale=args.time_scale,
+        memory_limit_mb=args.memory_limit,
+    )
+    print(f"wrote {batch.write_gradebook(args.out, tests, grades)}")
+    if args.results:
+        print(f"wrote a results.json per student under {args.results}")
+    print(batch.summary(tests, grades))
+    return 0
+
+
+def _autograder(args: argparse.Namespace) -> int:
+    from labkit.grading.autograder import build_autograder
+
+    print(f"wrote {build_autograder(args.out, args.topic or None)}")
+    return 0
 
 
 def _release(args: argparse.Namespace) -> int:
@@ -96,13 +140,37 @@ def _parser() -> argparse.ArgumentParser:
     grade.add_argument("--out", help="write Gradescope's results.json here")
     grade.set_defaults(run=_grade)
 
-    for command in (check, grade):
+    grade_all = commands.add_parser(
+        "grade-all", help="grade a folder of submissions (a folder or .zip per student)"
+    )
+    grade_all.add_argument("submissions", help="folder with one folder or .zip per student")
+    grade_all.add_argument("--jobs", type=int, default=1, help="submissions graded at once")
+    grade_all.add_argument("--out", default="grades.csv", help="the CSV gradebook")
+    grade_all.add_argument("--results", help="write each student's results.json under this folder")
+    grade_all.add_argument(
+        "--topic", action="append", help="topic to grade (repeatable; default: all graded topics)"
+    )
+    grade_all.set_defaults(run=_grade_all)
+
+    for command in (check, grade, grade_all):
         command.add_argument(
             "--time-scale", type=float, default=None, help="factor on every time limit"
         )
+    for command in (grade, grade_all):
+        command.add_argument(
+            "--memory-limit", type=float, default=None, metavar="MB", help="student worker memory"
+        )
+    for command in (check, grade):
         command.add_argument(
             "-v", "--verbose", action="store_true", help="also print pytest's output"
         )
+
+    autograder = commands.add_parser("autograder", help="write the Gradescope autograder bundle")
+    autograder.add_argument("--out", default="autograder.zip", help="the zip to write")
+    autograder.add_argument(
+        "--topic", action="append", help="topic to grade (repeatable; default: all graded topics)"
+    )
+    autograder.set_defaults(run=_autograder)
 
     release = commands.add_parser(
         "release", help="regenerate exercises/ and write a student release"

@@ -15,6 +15,7 @@ The rules (first match wins):
 
 from __future__ import annotations
 
+import signal
 import traceback
 from types import TracebackType
 
@@ -23,8 +24,10 @@ from labkit.submission import GraderInterrupt, SubmissionError, submission_file
 __all__ = [
     "MAX_FEEDBACK",
     "FixtureTimeLimitExceeded",
+    "StudentException",
     "TimeLimitExceeded",
     "describe",
+    "describe_exit",
     "time_limit_message",
     "truncate",
 ]
@@ -52,6 +55,44 @@ class FixtureTimeLimitExceeded(TimeLimitExceeded, Exception):
     ``Exception`` subclasses (a bare ``BaseException`` there corrupts the
     state of the next test's fixtures).
     """
+
+
+class StudentException(Exception):
+    """An exception raised by the submission in its worker, re-raised in the grader.
+
+    Only data crosses over: the type name, the message and where in the
+    submission's file it was raised. For a built-in exception type the
+    grader raises a subclass of that type (so ``pytest.raises(ValueError)``
+    still works in a graded test); otherwise this class itself.
+    """
+
+    remote_type: str = "Exception"
+    where: tuple[str, int] | None = None
+    memory_limit: str = ""
+
+    def feedback(self) -> str:
+        """What a student reads for this exception."""
+        text = self.args[0].strip() if self.args and isinstance(self.args[0], str) else ""
+        suffix = f" ({self.where[0]}, line {self.where[1]})" if self.where else ""
+        if self.remote_type == "NotImplementedError":
+            return truncate(f"not implemented: {text or 'a function is still a stub'}")
+        if self.remote_type == "SystemExit":
+            return f"your code called sys.exit(){suffix}"
+        if self.remote_type == "MemoryError":
+            limit = f" (the limit is {self.memory_limit})" if self.memory_limit else ""
+            return truncate(f"your code ran out of memory{limit}{suffix}")
+        message = f"{self.remote_type}: {text}" if text else self.remote_type
+        return truncate(f"your code raised {message}{suffix}")
+
+
+def describe_exit(code: int) -> str:
+    """``exit code 1`` or ``killed by signal SIGSEGV`` for a process's return code."""
+    if code < 0:
+        try:
+            return f"killed by signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
 
 
 def time_limit_message(limit: float) -> str:
@@ -93,6 +134,8 @@ def _message(error: BaseException) -> str:
 
 def describe(error: BaseException) -> str:
     """The student-facing message for ``error`` (see the module docstring)."""
+    if isinstance(error, StudentException):
+        return error.feedback()
     where, raised_there = _location(error.__traceback__)
     if isinstance(error, TimeLimitExceeded | SubmissionError):
         return truncate(str(error))

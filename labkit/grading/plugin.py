@@ -11,9 +11,14 @@ Markers (on a graded test, i.e. one with ``points`` or one in a ``graded/`` fold
   ``--labkit-time-scale`` (or ``LABKIT_TIME_SCALE``).
 
 Feedback is written for students (see :mod:`labkit.grading.feedback`). With
-``--labkit-results PATH`` every graded test is streamed to ``PATH`` as JSON
-lines (see :mod:`labkit.grading.stream`); a table of points and feedback is
-printed at the end of the run.
+``--labkit-results PATH`` (or ``fd:N``, an inherited pipe) every graded test is
+streamed as JSON lines (see :mod:`labkit.grading.stream`); a table of points
+and feedback is printed at the end of the run.
+
+With ``--labkit-isolate`` (implied when ``LABKIT_SUBMISSION`` names a
+submission folder, unless ``LABKIT_ISOLATION=0``) the submission runs in a
+student worker process and ``labkit.exercise()`` returns proxies of it (see
+:mod:`labkit.grading.isolation`): this process never imports student code.
 
 The time limit needs ``SIGALRM`` (Linux, macOS) and the main thread; elsewhere
 only :mod:`labkit.grading.runner`'s watchdog applies. Do not combine it with
@@ -31,6 +36,7 @@ from pathlib import Path
 
 import pytest
 
+from labkit import submission
 from labkit.grading.feedback import FixtureTimeLimitExceeded, TimeLimitExceeded, describe, truncate
 from labkit.grading.stream import EventWriter
 
@@ -88,6 +94,19 @@ def pytest_addoption(parser: pytest.Parser) -> None:
         default=None,
         help="multiply every time limit by FACTOR (default: $LABKIT_TIME_SCALE or 1)",
     )
+    group.addoption(
+        "--labkit-isolate",
+        action="store_true",
+        default=False,
+        help="run the submission in a separate worker process (never import it here)",
+    )
+    group.addoption(
+        "--labkit-memory-limit",
+        metavar="MB",
+        type=float,
+        default=None,
+        help="memory limit of the worker in MB (default: $LABKIT_MEMORY_LIMIT_MB or 4096)",
+    )
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -117,6 +136,19 @@ def _number(item: pytest.Item, name: str, value, positive: bool) -> float:
     return float(value)
 
 
+def _wants_isolation(config: pytest.Config) -> bool:
+    """``--labkit-isolate``, or ``LABKIT_SUBMISSION`` naming a submission folder (someone's
+    work, never imported here) unless ``LABKIT_ISOLATION=0``."""
+    if config.getoption("labkit_isolate"):
+        return True
+    source = os.environ.get(submission.ENV_VAR, "").strip()
+    return (
+        os.name == "posix"
+        and source not in ("", "solutions", "exercises")
+        and os.environ.get("LABKIT_ISOLATION", "1").strip() != "0"
+    )
+
+
 class _Grading:
     def __init__(self, config: pytest.Config):
         self.config = config
@@ -138,6 +170,23 @@ class _Grading:
         )
         if self._can_alarm:
             self._previous = signal.signal(signal.SIGALRM, self._on_alarm)
+        self.session = None
+        if _wants_isolation(config) and not config.getoption("collectonly"):
+            self._isolate(config)
+
+    def _isolate(self, config: pytest.Config) -> None:
+        from labkit.grading import isolation
+
+        isolation.protect_process()
+        megabytes = config.getoption("labkit_memory_limit") or float(
+            os.environ.get("LABKIT_MEMORY_LIMIT_MB", "0") or 0
+        )
+        source = os.environ.get(submission.ENV_VAR, "").strip() or "exercises"
+        self.session = isolation.Session(
+            source, memory_limit=int(megabytes * 2**20) if megabytes else None
+        )
+        submission._resolver = self.session.module
+        self.session.start()  # its imports overlap the collection
 
     # ---------------------------------------------------------- collection
     @pytest.hookimpl(trylast=True)
@@ -214,6 +263,7 @@ class _Grading:
             return (yield)
         now = time.monotonic()
         item.stash[_OUTCOME] = _Outcome(start=now, deadline=now + info.time_limit)
+        mark = self.session.mark() if self.session is not None else None
         if self.writer is not None:
             self.writer.write("start", nodeid=item.nodeid)
         try:
@@ -221,6 +271,14 @@ class _Grading:
         finally:
             self._disarm()
             outcome = item.stash[_OUTCOME]
+            if self.session is not None:
+                printed = self.session.printed_since(mark)
+                if printed and outcome.failure is not None:
+                    outcome.failure = (
+                        f"{outcome.failure}\nyour code printed (the end of it):\n{printed}"
+                    )
+                if nextitem is not None:
+                    self.session.start()  # a worker killed by this test is replaced outside the next
             if self.writer is not None and "teardown" in outcome.phases:
                 passed = outcome.failure is None and outcome.skipped is None
                 feedback = outcome.failure or (
@@ -312,6 +370,9 @@ class _Grading:
 
     def pytest_unconfigure(self, config: pytest.Config) -> None:
         self._disarm()
+        if self.session is not None:
+            self.session.close()
+            submission._resolver = None
         if self._can_alarm and self._previous is not None:
             signal.signal(signal.SIGALRM, self._previous)
         if self.writer is not None:

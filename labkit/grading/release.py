@@ -72,6 +72,8 @@ edits when you rerun a notebook cell.
 INSTRUCTOR_ONLY = (
     "tests/fixtures/submissions",
     "tests/test_grading.py",
+    "tests/test_isolation.py",
+    "tests/test_autograder.py",
     "tests/test_release.py",
     "tests/test_franka.py",
 )

@@ -6,10 +6,15 @@
    learn the tests, their points, visibility and time limits — the scoring
    side's own list, so the maximum score never depends on the submission;
 2. **run** the selected tests with ``LABKIT_SUBMISSION`` pointing at the
-   submission; the plugin streams a ``start`` and a ``result`` line per test.
+   submission; the plugin streams a ``start`` and a ``result`` line per test
+   through a pipe that only that pytest process holds. With isolation (the
+   default; ``LABKIT_ISOLATION=0`` turns it off) the pytest process never
+   imports the submission: it runs in a student worker
+   (:mod:`labkit.grading.isolation`), so crashes, hangs and memory exhaustion
+   there cost the running test only and cannot touch the results.
 
-If the run dies before every test reported (``os._exit``, a segfault, a kill
-by the watchdog for a test far past its limit), the test that was running is
+If the run dies before every test reported (without isolation: ``os._exit``,
+a segfault; or a kill by the watchdog for a test far past its limit), the test that was running is
 recorded as failed — "the Python process died while running this test: exit
 code 1" — and pytest is started again on the tests that remain. Only results
 for collected tests count, and points always come from the collection.
@@ -28,15 +33,14 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from labkit.grading.feedback import time_limit_message, truncate
-from labkit.grading.stream import read_events
+from labkit.grading.feedback import describe_exit, time_limit_message, truncate
+from labkit.grading.stream import event_channel
 from labkit.submission import ENV_VAR, ROOT
 
 __all__ = [
@@ -204,7 +208,7 @@ def _environment(submission: str | None, scale: float) -> dict[str, str]:
     return env
 
 
-def _pytest_command(root: Path, stream: Path, scale: float, args: Sequence[str]) -> list[str]:
+def _pytest_command(root: Path, stream: Path | str, scale: float, args: Sequence[str]) -> list[str]:
     return [
         sys.executable,
         "-m",
@@ -229,7 +233,9 @@ def _pytest_command(root: Path, stream: Path, scale: float, args: Sequence[str])
 class _Process:
     """A pytest subprocess whose output is drained into a bounded tail."""
 
-    def __init__(self, command: list[str], root: Path, env: dict[str, str]):
+    def __init__(
+        self, command: list[str], root: Path, env: dict[str, str], pass_fds: Sequence[int] = ()
+    ):
         self.tail: collections.deque[bytes] = collections.deque()
         self._size = 0
         if os.name == "posix":
@@ -243,6 +249,7 @@ class _Process:
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
+            pass_fds=tuple(pass_fds),
             **group,
         )
         self._reader = threading.Thread(target=self._drain, daemon=True)
@@ -281,13 +288,13 @@ class _Process:
         return b"".join(self.tail).decode(errors="replace")[-_LOG_TAIL:]
 
 
-def _describe_exit(code: int) -> str:
-    if code < 0:
-        try:
-            return f"killed by signal {signal.Signals(-code).name}"
-        except ValueError:
-            return f"killed by signal {-code}"
-    return f"exit code {code}"
+_describe_exit = describe_exit
+
+
+def isolation_enabled() -> bool:
+    """Whether submissions run in a student worker: on POSIX systems, unless ``LABKIT_ISOLATION=0``
+    (Windows lacks what the worker needs: inherited pipes, process groups, resource limits)."""
+    return os.name == "posix" and os.environ.get("LABKIT_ISOLATION", "1").strip() != "0"
 
 
 # -------------------------------------------------------------- collection
@@ -307,12 +314,21 @@ def collect(
     )
     if key in _collected:
         return list(_collected[key])
-    with tempfile.TemporaryDirectory(prefix="labkit-collect-") as tmp:
-        stream = Path(tmp) / "collected.jsonl"
-        command = _pytest_command(root, stream, time_scale, ["--collect-only", *map(str, files)])
-        process = _Process(command, root, _environment(None, time_scale))
-        code = process.finish(timeout=IDLE_LIMIT)
-        events, _ = read_events(stream)
+    stream = event_channel()
+    command = _pytest_command(
+        root, stream.argument, time_scale, ["--collect-only", *map(str, files)]
+    )
+    try:
+        process = _Process(
+            command,
+            root,
+            _environment(None, time_scale),
+            pass_fds=[stream.write_fd] if stream.write_fd is not None else [],
+        )
+    finally:
+        stream.started()
+    code = process.finish(timeout=IDLE_LIMIT)
+    events = stream.close()
     tests = [
         CollectedTest(
             nodeid=e["nodeid"],
@@ -398,35 +414,54 @@ class _Attempt:
 
 
 def _run(
-    tests: list[CollectedTest], submission: str, root: Path, scale: float
+    tests: list[CollectedTest],
+    submission: str,
+    root: Path,
+    scale: float,
+    isolate: bool | None = None,
+    memory_limit_mb: float | None = None,
 ) -> tuple[dict[str, TestResult], str]:
     by_id = {t.nodeid: t for t in tests}
     results: dict[str, TestResult] = {}
     logs = []
-    with tempfile.TemporaryDirectory(prefix="labkit-grade-") as tmp:
-        stream = Path(tmp) / "results.jsonl"
-        offset = 0
-        while len(results) < len(tests):
-            remaining = [t.nodeid for t in tests if t.nodeid not in results]
-            command = _pytest_command(root, stream, scale, ["-p", "no:cacheprovider", *remaining])
-            process = _Process(command, root, _environment(submission, scale))
-            attempt, before = _Attempt(by_id, results), len(results)
-            while process.proc.poll() is None:
-                events, offset = read_events(stream, offset)
-                attempt.handle(events)
-                if attempt.overdue():
-                    process.kill_group()
-                    break
-                time.sleep(_POLL)
-            code = process.finish()
-            events, offset = read_events(stream, offset)
-            attempt.handle(events)
-            attempt.record_lost(code)
-            logs.append(process.log())
-            if len(results) == before:  # no progress: give up on the rest rather than loop
-                feedback = f"the grader could not run this test (pytest {_describe_exit(code)})"
-                for nodeid in remaining:
-                    results.setdefault(nodeid, TestResult(by_id[nodeid], False, feedback, 0.0))
+    if isolate is None:
+        isolate = isolation_enabled()
+    options = ["-p", "no:cacheprovider"]
+    if isolate:
+        options.append("--labkit-isolate")
+        if memory_limit_mb:
+            options.append(f"--labkit-memory-limit={memory_limit_mb!r}")
+    while len(results) < len(tests):
+        remaining = [t.nodeid for t in tests if t.nodeid not in results]
+        # The results travel through a pipe that only the grader process holds.
+        stream = event_channel()
+        command = _pytest_command(root, stream.argument, scale, [*options, *remaining])
+        try:
+            env = _environment(submission, scale)
+            env["LABKIT_ISOLATION"] = "1" if isolate else "0"
+            process = _Process(
+                command,
+                root,
+                env,
+                pass_fds=[stream.write_fd] if stream.write_fd is not None else [],
+            )
+        finally:
+            stream.started()
+        attempt, before = _Attempt(by_id, results), len(results)
+        while process.proc.poll() is None:
+            attempt.handle(stream.take())
+            if attempt.overdue():
+                process.kill_group()
+                break
+            time.sleep(_POLL)
+        code = process.finish()
+        attempt.handle(stream.close())
+        attempt.record_lost(code)
+        logs.append(process.log())
+        if len(results) == before:  # no progress: give up on the rest rather than loop
+            feedback = f"the grader could not run this test (pytest {_describe_exit(code)})"
+            for nodeid in remaining:
+                results.setdefault(nodeid, TestResult(by_id[nodeid], False, feedback, 0.0))
     return results, "\n".join(logs)[-_LOG_TAIL:]
 
 
@@ -437,6 +472,8 @@ def grade(
     visibility: Collection[str] | None = None,
     time_scale: float | None = None,
     root: str | os.PathLike = ROOT,
+    memory_limit_mb: float | None = None,
+    isolate: bool | None = None,
 ) -> GradeReport:
     """Grade ``submission`` on the graded tests of ``topics``.
 
@@ -449,6 +486,11 @@ def grade(
             (default: all); the others are listed in ``GradeReport.not_run``.
         time_scale: factor on every time limit (default ``$LABKIT_TIME_SCALE`` or 1).
         root: the repository (or student bundle) root.
+        memory_limit_mb: the student worker's memory limit (default
+            ``$LABKIT_MEMORY_LIMIT_MB`` or 4096).
+        isolate: run the submission in a student worker (default: yes, unless
+            ``LABKIT_ISOLATION=0``); without it the submission is imported by
+            the pytest process, as before issue 5.
     """
     started = time.monotonic()
     root = Path(root).resolve()
@@ -466,7 +508,9 @@ def grade(
             raise ValueError(f"the submission {value} holds none of the graded files ({expected})")
     tests = collect(list(topics), root, time_scale)
     selected = [t for t in tests if visibility is None or t.visibility in visibility]
-    results, log = _run(selected, value, root, time_scale) if selected else ({}, "")
+    results, log = (
+        _run(selected, value, root, time_scale, isolate, memory_limit_mb) if selected else ({}, "")
+    )
     return GradeReport(
         submission=value,
         results=[results[t.nodeid] for t in selected],

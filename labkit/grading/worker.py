@@ -1,0 +1,373 @@
+"""The student worker: the only process that imports and runs a submission's code.
+
+Started by :mod:`labkit.grading.isolation` as ``python -I -S -c BOOT CONFIG``
+with a scrubbed environment, its own working directory, no inherited file
+descriptors but its two pipes, a memory limit (``RLIMIT_AS``) and a limit on
+the size of files it writes. Its ``sys.path`` holds a private copy of
+``labkit`` (with ``models/``) and the site-packages folders, never the
+repository root, so ``solutions`` cannot be imported.
+
+It answers requests (pickled, from the grader) one at a time:
+
+- ``("load", topic)`` → ``loaded`` (the module's functions with their
+  parameters, and its plain constants) or ``load_error`` (the message);
+- ``("call", topic, name, args, kwargs)`` → ``result`` (the safely encoded
+  value; an object of the submission's own — an instance of its class, a
+  function it made — stays here and is sent as a handle), ``error`` (type,
+  message, where in the submission) or ``bad_return`` (a value that cannot
+  be encoded); ``("objcall", id, method, args, kwargs)`` and ``("objget", id,
+  name)`` use a handle's object; while a call runs, the
+  worker may send ``callback`` requests for functions the grader passed in,
+  which the grader answers with ``("return", value)`` or ``("raise", type, message)``.
+
+Robots (:class:`~labkit.FrankaArm`, :class:`~labkit.Quadruped`) arrive as a
+cache token plus their state; the worker keeps one copy per token.
+"""
+
+from __future__ import annotations
+
+import builtins
+import inspect
+import io
+import os
+import pickle
+import sys
+import traceback
+import types
+from pathlib import Path
+from typing import Any
+
+from labkit.grading.wire import (
+    EncodeError,
+    FrameReader,
+    encode_value,
+    read_pickled,
+    unpack_arrays,
+    write_message,
+)
+
+__all__ = ["BOOT", "main"]
+
+#: what ``python -I -S -c`` runs; ``sys.argv[1]`` is the JSON configuration
+BOOT = (
+    "import json, sys\n"
+    "config = json.loads(sys.argv[1])\n"
+    "sys.path[:0] = config['path']\n"
+    "from labkit.grading.worker import main\n"
+    "main(config)\n"
+)
+_MESSAGE_LIMIT = 4000
+
+
+#: CPU seconds a worker may use in all (a backstop: the grader kills it long before)
+CPU_LIMIT = 3600
+
+
+def _die_with_parent(parent: int | None) -> None:
+    """Linux: be killed when the grader dies (a worker stuck in a loop would outlive it)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+    if parent is not None and os.getppid() != parent:  # the grader died before we got here
+        os._exit(1)
+
+
+def _limit_resources(memory: int | None, file_size: int | None) -> None:
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    resource.setrlimit(resource.RLIMIT_CPU, (CPU_LIMIT, CPU_LIMIT))
+    if memory:
+        resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
+    if file_size:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (file_size, file_size))
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+
+
+def _text(error: BaseException) -> str:
+    try:
+        text = str(error)
+    except Exception:  # a student's exception with a broken __str__
+        text = f"<{type(error).__name__} whose message cannot be shown>"
+    return text if len(text) <= _MESSAGE_LIMIT else text[:_MESSAGE_LIMIT] + " … (truncated)"
+
+
+class _Callback:
+    """A function of the grader's, called through the pipe."""
+
+    def __init__(self, worker: _Worker, ident: int):
+        self._worker, self._ident = worker, ident
+
+    def __call__(self, *args, **kwargs):
+        return self._worker.callback(self._ident, args, kwargs)
+
+    def __repr__(self) -> str:
+        return f"<function of the grader #{self._ident}>"
+
+
+class _Unpickler(pickle.Unpickler):
+    def __init__(self, data: bytes, worker: _Worker):
+        super().__init__(io.BytesIO(data))
+        self.worker = worker
+
+    def persistent_load(self, pid):
+        kind = pid[0]
+        if kind == "callback":
+            return _Callback(self.worker, pid[1])
+        if kind == "robot":
+            return self.worker.robot(*pid[1:])
+        if kind == "object":
+            return self.worker.objects[pid[1]]
+        raise pickle.UnpicklingError(f"unknown persistent id {kind!r}")
+
+
+class _Worker:
+    def __init__(self, config: dict):
+        self.requests, self.replies = config["fds"]
+        self.reader = FrameReader(self.requests)
+        self.folder = Path(config["submission"])
+        self.displays: dict[str, str] = config["displays"]
+        self.modules: dict[str, types.ModuleType] = {}
+        self.robots: dict[int, Any] = {}
+        self.states: dict[int, dict] = {}
+        #: objects of the submission the grader holds handles to, by number
+        self.objects: list[Any] = []
+
+    # ----------------------------------------------------------- messages
+    def send(self, kind: str, **fields) -> None:
+        write_message(self.replies, {"kind": kind, **fields})
+
+    def send_value(self, kind: str, value, **fields) -> None:
+        blobs: list[bytes] = []
+        tree = encode_value(value, blobs, hook=self.handle_of)
+        write_message(self.replies, {"kind": kind, "value": tree, **fields}, blobs)
+
+    def receive(self):
+        return _Unpickler(read_pickled(self.reader), self).load()
+
+    # ------------------------------------------------------------ objects
+    def handle_of(self, value) -> dict | None:
+        """A handle for an object of the submission (an instance of its classes, a function
+        it made): the object stays here, the grader gets its number, type and methods."""
+        module = getattr(type(value), "__module__", None) or ""
+        own = module.startswith("_labkit_student_") or isinstance(
+            value, types.FunctionType | types.MethodType
+        )
+        if not own or isinstance(value, type | types.ModuleType):
+            return None
+        self.objects.append(value)
+        methods = sorted(
+            name
+            for name in dir(type(value))
+            if not name.startswith("_") and callable(getattr(type(value), name, None))
+        )
+        return {
+            "id": len(self.objects) - 1,
+            "type": type(value).__qualname__[:200],
+            "callable": callable(value),
+            "methods": methods[:200],
+        }
+
+    # ------------------------------------------------------------- robots
+    def robot(self, token: int, build, saved: dict, added: dict):
+        import numpy as np
+
+        from labkit import _robot_pickle
+
+        if saved is not None and isinstance(saved["vector"], bytes):
+            saved = {**saved, "vector": np.frombuffer(saved["vector"], dtype=float).copy()}
+        if build is not None:
+            cls, recipe, model = build
+            self.robots[token] = _robot_pickle.rebuild(cls, recipe, model, saved, added)
+            self.states[token] = saved
+            return self.robots[token]
+        robot = self.robots[token]
+        target = saved if saved is not None else self.states[token]
+        # the copy is reset to the grader's state unless it still holds it (saves mj_forward)
+        if not _robot_pickle.same_state(_robot_pickle.state(robot), target):
+            _robot_pickle.apply_state(robot, target)
+        self.states[token] = target
+        if added is not None:
+            vars(robot).update(added)
+        return robot
+
+    # ------------------------------------------------------------ modules
+    def module(self, topic: str) -> types.ModuleType:
+        from labkit import submission
+
+        if topic in self.modules:
+            return self.modules[topic]
+        display = self.displays.get(topic, f"{topic}.py")
+        path = self.folder / f"{topic}.py"
+        if not path.is_file():
+            raise submission.SubmissionError(f"the submission has no {display}")
+        module = submission._load(f"_labkit_student_{topic}", path.resolve(), topic, display)
+        self.modules[topic] = module
+        return module
+
+    def describe_module(self, module: types.ModuleType) -> tuple[dict, dict]:
+        functions, values = {}, {}
+        names = getattr(module, "__all__", None)
+        if not isinstance(names, list | tuple):
+            names = [n for n in vars(module) if not n.startswith("_")]
+        for name in [n for n in names if isinstance(n, str)]:
+            value = getattr(module, name, None)
+            if isinstance(value, types.ModuleType):
+                continue
+            if callable(value):
+                functions[name] = _parameters(value)
+                continue
+            try:
+                blobs: list[bytes] = []
+                encode_value(value, blobs)
+            except EncodeError:
+                continue
+            values[name] = value
+        return functions, values
+
+    # --------------------------------------------------------- requests
+    def load(self, topic: str) -> None:
+        from labkit.submission import SubmissionError
+
+        try:
+            module = self.module(topic)
+        except SubmissionError as error:
+            self.send("load_error", message=_text(error))
+            return
+        functions, values = self.describe_module(module)
+        self.send_value("loaded", values, functions=functions)
+
+    def call(self, topic: str, name: str, args: tuple, kwargs: dict) -> None:
+        self.invoke(lambda: getattr(self.module(topic), name), args, kwargs)
+
+    def invoke(self, target, args: tuple, kwargs: dict) -> None:
+        """Call ``target()(*args, **kwargs)`` and send the result (or what it raised)."""
+        try:
+            value = target()(*args, **kwargs)
+        except BaseException as error:  # noqa: BLE001 - every student error is reported
+            self.send("error", **self.error_fields(error))
+            return
+        try:
+            self.send_value("result", value)
+        except EncodeError as error:
+            self.send("bad_return", message=str(error))
+
+    def error_fields(self, error: BaseException) -> dict:
+        from labkit.submission import submission_file
+
+        where, raised_there = None, False
+        for frame in traceback.extract_tb(error.__traceback__):
+            info = submission_file(frame.filename)
+            raised_there = info is not None
+            if raised_there:
+                where = [info[1], frame.lineno]
+        cls = type(error)
+        return {
+            "type": cls.__name__,
+            "builtin": cls.__module__ == "builtins"
+            and getattr(builtins, cls.__name__, None) is cls,
+            "message": _text(error),
+            "where": where,
+            "raised_there": raised_there,
+        }
+
+    def callback(self, ident: int, args: tuple, kwargs: dict):
+        try:
+            blobs: list[bytes] = []
+            tree = encode_value([list(args), kwargs], blobs)
+        except EncodeError as error:
+            raise TypeError(f"a function of the grader was called with {error}") from None
+        write_message(self.replies, {"kind": "callback", "id": ident, "args": tree}, blobs)
+        reply = self.receive()
+        if reply[0] == "return":
+            return reply[1]
+        _, type_name, message = reply
+        cls = getattr(builtins, type_name, None)
+        if not (isinstance(cls, type) and issubclass(cls, Exception)):
+            cls = RuntimeError
+        raise cls(message)
+
+    def serve(self) -> None:
+        self.send("ready", pid=os.getpid())
+        while True:
+            try:
+                request = self.receive()
+            except EOFError:
+                return
+            except Exception as error:  # noqa: BLE001 - a request this worker cannot take
+                self.send("internal", message=_text(error), type=type(error).__name__)
+                continue
+            try:
+                self.handle(request)
+            except Exception as error:  # noqa: BLE001
+                self.send("internal", message=_text(error), type=type(error).__name__)
+
+    def handle(self, request: tuple) -> None:
+        """Answer one request (see the module docstring)."""
+        if request[0] == "load":
+            self.load(request[1])
+        elif request[0] == "call":
+            self.call(*request[1:])
+        elif request[0] == "fastcall":
+            _, topic, name, args, kwargs, robots = request
+            args, kwargs = list(unpack_arrays(args)), unpack_arrays(kwargs)
+            for slot in robots:
+                target = args if isinstance(slot, int) else kwargs
+                target[slot] = self.robot(*target[slot][1:])
+            self.call(topic, name, tuple(args), kwargs)
+        elif request[0] == "objcall":  # a method (or the object itself) of a handle
+            _, ident, name, args, kwargs = request
+            target = self.objects[ident]
+            self.invoke(lambda: target if name is None else getattr(target, name), args, kwargs)
+        elif request[0] == "objget":
+            _, ident, name = request
+            try:
+                value = getattr(self.objects[ident], name)
+            except BaseException as error:  # noqa: BLE001
+                self.send("error", **self.error_fields(error))
+                return
+            try:
+                self.send_value("result", value)
+            except EncodeError as error:
+                self.send("bad_return", message=str(error))
+        elif request[0] == "forget":  # robots the grader no longer has
+            for token in request[1]:
+                self.robots.pop(token, None)
+                self.states.pop(token, None)
+        elif request[0] == "exit":
+            sys.exit(0)
+
+
+def _parameters(function) -> list[list] | None:
+    """``[[name, kind, has_default], ...]`` of ``function``, or None if it has no signature."""
+    try:
+        signature = inspect.signature(function)
+    except (TypeError, ValueError):
+        return None
+    return [
+        [p.name, p.kind.name, p.default is not inspect.Parameter.empty]
+        for p in signature.parameters.values()
+    ]
+
+
+def main(config: dict) -> None:
+    """Serve the grader (see the module docstring); returns when the grader closes the pipe."""
+    _die_with_parent(config.get("parent"))
+    _limit_resources(config.get("memory"), config.get("file_size"))
+    sys.dont_write_bytecode = False
+    os.environ["LABKIT_SUBMISSION"] = config["submission"]
+    import numpy  # noqa: F401  (imported before the submission, outside its time)
+
+    import labkit  # noqa: F401
+    from labkit import submission
+
+    worker = _Worker(config)
+    submission._resolver = worker.module  # labkit.exercise() inside the submission
+    worker.serve()
