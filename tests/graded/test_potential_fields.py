@@ -1,0 +1,636 @@
+"""Graded tests of notebook 02: potentials, forces and reactive controllers of the Franka.
+
+Forces are compared with finite differences of the potentials as the grader
+writes them; closed-loop tests run in MuJoCo under :func:`labkit.reactive.simulate`,
+which the grader owns: the submission gets the state each millisecond and an
+arm of its own, returns a joint command, and the grader's own arm and
+:class:`labkit.reactive.ClearanceMonitor` measure where the robot went and how
+close it came to the obstacles. Every placement is fixed (no randomness).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import labkit
+from labkit import reactive
+from labkit.grading.checks import fmt, returned_array
+from labkit.world2d import Circle, Rect, World2D
+
+
+@pytest.fixture
+def pf():
+    """The implementation being graded (``LABKIT_SUBMISSION``)."""
+    return labkit.exercise("potential_fields")
+
+
+# ------------------------------------------------------ grader's potentials
+def _u_att(q, goal, k, switch):
+    r = float(np.linalg.norm(np.asarray(q) - goal))
+    return k * r * r / 2 if r <= switch else k * switch * (r - switch / 2)
+
+
+def _u_rep(d, k, reach):
+    d = max(d, 1e-3)
+    return 0.0 if d > reach else k / 2 * (1 / d - 1 / reach) ** 2
+
+
+def _gradient(f, x, eps=1e-6):
+    x = np.asarray(x, dtype=float)
+    grad = np.zeros_like(x)
+    for i in range(len(x)):
+        step = np.zeros_like(x)
+        step[i] = eps
+        grad[i] = (f(x + step) - f(x - step)) / (2 * eps)
+    return grad
+
+
+def _scalar(value, what: str, finite: bool = True) -> float:
+    array = returned_array(value, what, (), finite=finite)
+    return float(array)
+
+
+# ---------------------------------------------------------- attractive
+ATT_CASES = [  # (q, goal, gain, threshold)
+    (np.array([0.3, -0.2]), np.array([1.0, 0.5]), 2.0, np.inf),
+    (np.array([0.1, 0.2, 0.3]), np.array([0.0, 0.0, 0.0]), 5.0, 0.5),  # quadratic zone
+    (np.array([3.0, -1.0, 2.0]), np.array([0.5, 0.5, 0.5]), 1.5, 0.8),  # conic zone
+    (np.array([4.0, 4.0]), np.array([1.0, 1.0]), 0.7, 2.0),  # conic zone
+]
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_attractive_potential(pf):
+    """attractive_potential: quadratic near the goal, conic beyond the threshold"""
+    for q, goal, k, switch in ATT_CASES:
+        got = _scalar(
+            pf.attractive_potential(q.copy(), goal.copy(), k, switch), "attractive_potential"
+        )
+        expected = _u_att(q, goal, k, switch)
+        zone = "quadratic" if np.linalg.norm(q - goal) <= switch else "conic"
+        assert abs(got - expected) < 1e-9 * max(1, abs(expected)), (
+            f"attractive_potential(q={fmt(q)}, goal={fmt(goal)}, gain={k}, threshold={switch}) "
+            f"should be {expected:.6g} (the {zone} part), got {got:.6g}"
+        )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_attractive_force_is_minus_gradient(pf):
+    """attractive_force equals -∇U_att (finite differences) and points at the goal"""
+    for q, goal, k, switch in ATT_CASES:
+        got = returned_array(
+            pf.attractive_force(q.copy(), goal.copy(), k, switch), "attractive_force", q.shape
+        )
+        expected = -_gradient(lambda x, g=goal, k=k, s=switch: _u_att(x, g, k, s), q)
+        error = np.abs(got - expected).max()
+        hint = (
+            " The sign is flipped: the force must point towards the goal."
+            if np.allclose(got, -expected, atol=1e-5)
+            else ""
+        )
+        assert error < 1e-5, (
+            f"at q = {fmt(q)} (goal {fmt(goal)}, gain {k}, threshold {switch}) the force should be "
+            f"-∇U = {fmt(expected)}, got {fmt(got)}.{hint}"
+        )
+
+
+# ----------------------------------------------------------- repulsive
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_repulsive_potential(pf):
+    """repulsive_potential: ½k(1/D − 1/Q*)² inside the influence distance, 0 beyond"""
+    for d, k, reach in [(0.5, 1.0, 2.0), (0.05, 0.01, 0.2), (1.99, 3.0, 2.0), (2.5, 1.0, 2.0)]:
+        got = _scalar(pf.repulsive_potential(d, k, reach), "repulsive_potential")
+        expected = _u_rep(d, k, reach)
+        assert abs(got - expected) < 1e-9 * max(1.0, expected), (
+            f"repulsive_potential(distance={d}, gain={k}, influence={reach}) should be "
+            f"{expected:.6g}, got {got:.6g}"
+            + (" (beyond the influence distance it is 0)" if d > reach else "")
+        )
+
+
+def _repulsion_world() -> World2D:
+    return World2D(
+        (0, 0),
+        (10, 10),
+        [Circle((4.0, 5.0), 1.0, "disc"), Rect((6.5, 2.0), (8.0, 3.0), "block")],
+        "repulsion",
+    )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_repulsive_force_is_minus_gradient(pf):
+    """repulsive_force equals -∇U_rep near a disc and a box, points away, is 0 beyond Q*"""
+    world = _repulsion_world()
+    k, reach = 0.8, 1.5
+    points = [(5.3, 5.4), (4.0, 6.6), (2.5, 4.1), (7.2, 3.6), (8.5, 1.5), (9.5, 9.0), (1.0, 1.0)]
+    for p in map(np.array, points):
+        for obstacle in world.obstacles:
+            d, g = obstacle.distance_and_gradient(p[None])
+            got = returned_array(
+                pf.repulsive_force(float(d[0]), g[0].copy(), k, reach), "repulsive_force", (2,)
+            )
+
+            def potential(x, obstacle=obstacle):
+                return _u_rep(float(obstacle.distance_and_gradient(x[None])[0][0]), k, reach)
+
+            expected = -_gradient(potential, p)
+            where = f"at p = {fmt(p)}, D = {d[0]:.3f} from the {obstacle.name} (Q* = {reach})"
+            if d[0] > reach:
+                assert np.allclose(got, 0, atol=1e-12), (
+                    f"{where} the obstacle is beyond the influence distance: the force must be 0, "
+                    f"got {fmt(got)}"
+                )
+                continue
+            assert np.dot(got, g[0]) > 0, (
+                f"{where} the force {fmt(got)} does not point away from the obstacle "
+                f"(∇D = {fmt(g[0])})"
+            )
+            error = np.abs(got - expected).max()
+            assert error < 1e-4 * max(1.0, np.abs(expected).max()), (
+                f"{where} the force should be -∇U = {fmt(expected)}, got {fmt(got)}"
+            )
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_field_2d(pf):
+    """field_2d sums the attraction and one repulsion per obstacle"""
+    world = labkit.world2d.make_world("forest", seed=3)
+    goal = world.goal
+    gains = dict(attractive_gain=1.2, threshold=2.5, repulsive_gain=0.7, influence=1.2)
+    rng = np.random.default_rng(5)
+    checked = 0
+    while checked < 12:
+        p = rng.uniform(0.5, 9.5, size=2)
+        if not world.is_free(p):
+            continue
+        got = returned_array(pf.field_2d(world, p.copy(), goal.copy(), **gains), "field_2d", (2,))
+
+        def potential(x):
+            total = _u_att(x, goal, gains["attractive_gain"], gains["threshold"])
+            for obstacle in world.obstacles:
+                d = float(obstacle.distance_and_gradient(x[None])[0][0])
+                total += _u_rep(d, gains["repulsive_gain"], gains["influence"])
+            return total
+
+        expected = -_gradient(potential, p)
+        error = np.abs(got - expected).max()
+        assert error < 1e-4 * max(1.0, np.abs(expected).max()), (
+            f"at p = {fmt(p)} in the forest world the total force should be {fmt(expected)}, "
+            f"got {fmt(got)}: add one repulsive force per obstacle within the influence distance"
+        )
+        checked += 1
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(20)
+def test_descend_2d(pf):
+    """descend_2d reaches the goal around a disc, in steps no longer than max_move"""
+    world = World2D((0, 0), (10, 10), [Circle((5.0, 5.3), 1.0, "disc")], "disc")
+    start, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
+    path = returned_array(
+        pf.descend_2d(
+            world,
+            start.copy(),
+            goal.copy(),
+            step=0.05,
+            max_steps=3000,
+            tolerance=0.05,
+            max_move=0.1,
+            attractive_gain=1.0,
+            threshold=2.0,
+            repulsive_gain=1.0,
+            influence=1.0,
+        ),
+        "descend_2d",
+        (None, 2),
+    )
+    assert np.allclose(path[0], start), (
+        f"the path must start at the start {fmt(start)}, got {fmt(path[0])}"
+    )
+    steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    assert steps.size and steps.max() <= 0.1 + 1e-9, (
+        f"a step of {steps.max():.3g} is longer than max_move = 0.1"
+    )
+    assert np.linalg.norm(path[-1] - goal) < 0.05, (
+        f"the descent stopped at {fmt(path[-1])}, {np.linalg.norm(path[-1] - goal):.3f} from the goal "
+        f"{fmt(goal)}, after {len(path) - 1} steps (tolerance 0.05)"
+    )
+    hits = world.in_collision_batch(path)
+    assert not hits.any(), f"the path enters the disc at {fmt(path[np.argmax(hits)])}"
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_project_onto_constraints(pf):
+    """project_onto_constraints: A F_proj = 0 and F − F_proj is orthogonal to the allowed motions"""
+    rng = np.random.default_rng(7)
+    cases = [(pf.unicycle_constraint(np.array([0.0, 0.0, 0.7])), np.array([1.0, 0.5, 0.2]))]
+    cases += [(rng.normal(size=(2, 5)), rng.normal(size=5)) for _ in range(3)]
+    for A, F in cases:
+        A = np.asarray(A, dtype=float)
+        got = returned_array(
+            pf.project_onto_constraints(A.copy(), F.copy()), "project_onto_constraints", F.shape
+        )
+        residual = np.abs(A @ got).max()
+        assert residual < 1e-9, (
+            f"A F_proj should be 0 (the constraint holds), got {fmt(A @ got)} for A = {fmt(A)}"
+        )
+        # F - F_proj must lie in the row space of A: the closest admissible vector
+        null = np.linalg.svd(A)[2][A.shape[0] :]
+        off = np.abs(null @ (F - got)).max()
+        assert off < 1e-9, (
+            "F_proj satisfies the constraint but is not the closest such vector to F: use "
+            "(I - Aᵀ(AAᵀ)⁻¹A) F"
+        )
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_joint_limit_force(pf):
+    """joint_limit_force equals -∇ of a repulsive potential at each limit"""
+    lower, upper = np.array([-1.0, -2.0, 0.0]), np.array([1.0, 0.5, 3.0])
+    k, reach = 0.05, 0.3
+    for q in ([-0.9, 0.35, 1.5], [0.95, -1.95, 0.1], [0.0, -0.5, 2.8]):
+        q = np.array(q)
+        got = returned_array(
+            pf.joint_limit_force(q.copy(), lower.copy(), upper.copy(), k, reach),
+            "joint_limit_force",
+            (3,),
+        )
+
+        def potential(x):
+            return sum(
+                _u_rep(a, k, reach) + _u_rep(b, k, reach)
+                for a, b in zip(x - lower, upper - x, strict=True)
+            )
+
+        expected = -_gradient(potential, q)
+        error = np.abs(got - expected).max()
+        assert error < 1e-4 * max(1.0, np.abs(expected).max()), (
+            f"at q = {fmt(q)} (limits {fmt(lower)} … {fmt(upper)}, Q* = {reach}) the force should "
+            f"be {fmt(expected)}, got {fmt(got)}: push up from the lower limit, down from the upper"
+        )
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_point_forces_to_torques(pf):
+    """point_forces_to_torques: τ = Σ J_p(q)ᵀ f for forces at points on the arm"""
+    grader, student = labkit.load_arm("empty"), labkit.load_arm("empty")
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        q = grader.random_configuration(rng)
+        bodies = ["link4", "link6", "hand"]
+        points = np.array(
+            [grader.body_pose(q, b)[0] + rng.normal(scale=0.05, size=3) for b in bodies]
+        )
+        forces = rng.normal(size=(3, 3))
+        got = returned_array(
+            pf.point_forces_to_torques(
+                student, q.copy(), list(bodies), points.copy(), forces.copy()
+            ),
+            "point_forces_to_torques",
+            (7,),
+        )
+        expected = sum(
+            grader.point_jacobian(q, b, p).T @ f
+            for b, p, f in zip(bodies, points, forces, strict=True)
+        )
+        error = np.abs(got - expected).max()
+        assert error < 1e-8, (
+            f"at q = {fmt(q)} the torques should be {fmt(expected)}, got {fmt(got)}"
+        )
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_time_to_collision_and_prediction(pf):
+    """time_to_collision and predicted_distance for approaching and receding obstacles"""
+    gradient = np.array([0.0, 0.6, 0.8])
+    for velocity, ttc in [(np.array([0, 0.3, 0.4]), 0.4 / 0.5), (np.array([0, -1.0, 0]), math.inf)]:
+        got = _scalar(
+            pf.time_to_collision(0.4, gradient, velocity), "time_to_collision", finite=False
+        )
+        ok = (math.isinf(got) and math.isinf(ttc)) or abs(got - ttc) < 1e-9
+        assert ok, (
+            f"an obstacle at D = 0.4 m moving with {fmt(velocity)} (∇D = {fmt(gradient)}) "
+            f"collides after {ttc:g} s, got {got:g}"
+        )
+    got = _scalar(
+        pf.predicted_distance(0.4, gradient, np.array([0, 0.3, 0.4]), 0.2), "predicted_distance"
+    )
+    assert abs(got - 0.3) < 1e-9, (
+        f"closing at 0.5 m/s, 0.2 s ahead D = 0.4 m becomes 0.3 m, got {got:g}"
+    )
+    got = _scalar(
+        pf.predicted_distance(0.4, gradient, np.array([0, -1.0, 0]), 0.2), "predicted_distance"
+    )
+    assert abs(got - 0.4) < 1e-9, f"a receding obstacle must not change the distance, got {got:g}"
+
+
+# --------------------------------------------------------- closed loops
+def _check_run(run: reactive.Run, what: str, clearance: bool = True, reach: bool = True) -> None:
+    """Feedback on a run: collisions first, then the goal."""
+    if clearance and run.min_clearance <= 0:
+        k = int(np.argmin(run.clearance))
+        robot, obstacle = run.closest[k]
+        raise AssertionError(
+            f"{what}: the arm touched the obstacle at t = {run.t[k]:.3f} s ({robot} and {obstacle}, "
+            f"penetration {-run.clearance[k] * 1000:.1f} mm)"
+        )
+    if reach and not run.reached:
+        error = run.goal_error
+        status = "it stopped (a local minimum?)" if run.stalled else "it was still moving"
+        raise AssertionError(
+            f"{what}: the end effector did not reach the goal {fmt(run.goal)} within "
+            f"{run.t[-1]:.1f} s; it ended {error[-1]:.3f} m away (tolerance {run.tolerance} m, "
+            f"closest {error.min():.3f} m) and {status}"
+        )
+
+
+def _command(function, what: str):
+    def convert(*args, **kwargs):
+        return returned_array(function(*args, **kwargs), what, (7,))
+
+    return convert
+
+
+def _ball_case(x_offset):
+    arm = labkit.load_arm("empty")
+    x0 = arm.fk(arm.home)[0]
+    goal = x0 + np.array([0.0, 0.4, -0.1])
+    ball = (x0 + goal) / 2 + np.array(x_offset)
+    return goal, ball
+
+
+POINT_GAINS = dict(attractive_gain=30.0, threshold=0.15, repulsive_gain=0.005, influence=0.2)
+TORQUE_GAINS = dict(
+    attractive_gain=600.0, threshold=0.15, repulsive_gain=0.1, influence=0.2, damping=10.0
+)
+
+
+def _point_obstacle_run(pf, mode: str, offset) -> tuple[reactive.Run, np.ndarray]:
+    goal, ball = _ball_case(offset)
+    obstacles = [labkit.Sphere(ball, 0.03, name="ball")]
+    actuation = "position" if mode == "velocity" else "torque"
+    sim = labkit.load_arm("empty", obstacles=obstacles, actuation=actuation)
+    student = labkit.load_arm("empty", obstacles=obstacles, actuation=actuation)
+    points = ball[None]
+    if mode == "velocity":
+        command = _command(pf.velocity_controller, "velocity_controller")
+
+        def controller(t, q, qd):
+            return command(student, q, goal.copy(), points.copy(), **POINT_GAINS)
+    else:
+        command = _command(pf.torque_controller, "torque_controller")
+
+        def controller(t, q, qd):
+            return command(student, q, qd, goal.copy(), points.copy(), **TORQUE_GAINS)
+
+    run = reactive.simulate(
+        sim, controller, 3.0, goal, mode=mode, obstacles=["ball"], tolerance=0.02
+    )
+    return run, ball
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(40)
+def test_velocity_controller_point_obstacle(pf):
+    """velocity mode: the end effector reaches the goal past a point obstacle without touching it"""
+    run, ball = _point_obstacle_run(pf, "velocity", [0.0, 0.0, -0.03])
+    _check_run(run, "velocity_controller with a ball below the straight line")
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(40)
+def test_torque_controller_point_obstacle(pf):
+    """torque mode (gravity compensation + damping): goal reached past a point obstacle"""
+    run, ball = _point_obstacle_run(pf, "torque", [0.0, 0.0, -0.03])
+    speed = np.linalg.norm(np.diff(run.q[-200:], axis=0), axis=1).max() / run.dt
+    _check_run(run, "torque_controller with a ball below the straight line")
+    assert speed < 0.05, (
+        f"at the goal the arm still moves (joint speed up to {speed:.2f} rad/s in the last 0.2 s): "
+        "is the damping missing?"
+    )
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(40)
+def test_point_obstacle_hidden(pf):
+    """velocity and torque mode with the ball placed elsewhere"""
+    run, _ = _point_obstacle_run(pf, "velocity", [0.04, 0.0, -0.04])
+    _check_run(run, "velocity_controller with a ball in front of the straight line")
+    run, _ = _point_obstacle_run(pf, "torque", [0.04, 0.0, -0.04])
+    _check_run(run, "torque_controller with a ball in front of the straight line")
+
+
+BOX_GAINS = dict(attractive_gain=30.0, threshold=0.15, repulsive_gain=0.001, influence=0.1)
+
+
+def _box_runs(pf, lower_offset, upper_offset, goal_offsets):
+    student = labkit.load_arm("empty")
+    x0 = student.fk(student.home)[0]
+    lower, upper = x0 + np.array(lower_offset), x0 + np.array(upper_offset)
+    command = _command(pf.box_controller, "box_controller")
+    for offset in goal_offsets:
+        goal = x0 + np.array(offset)
+        sim = labkit.load_arm("empty")
+
+        def controller(t, q, qd, goal=goal):
+            return command(student, q, goal.copy(), lower.copy(), upper.copy(), **BOX_GAINS)
+
+        run = reactive.simulate(sim, controller, 2.0, goal, obstacles=["floor"])
+        margin = np.minimum(run.ee - lower, upper - run.ee)
+        k = int(np.argmin(margin.min(axis=1)))
+        assert margin.min() > 0, (
+            f"the end effector left the box {fmt(lower)} … {fmt(upper)} at t = {run.t[k]:.3f} s "
+            f"(at {fmt(run.ee[k])}) on its way to {fmt(goal)}"
+        )
+        target = np.clip(goal, lower, upper)
+        miss = np.linalg.norm(run.ee[-1] - target)
+        assert miss < 0.06, (
+            f"with the goal {fmt(goal)} the end effector should end near {fmt(target)}, the box point "
+            f"closest to the goal, but ended at {fmt(run.ee[-1])} ({miss:.3f} m away)"
+        )
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(40)
+def test_box_controller(pf):
+    """the end effector never leaves the box and ends at the wall nearest to a goal outside"""
+    _box_runs(pf, [-0.15, -0.15, -0.15], [0.15, 0.15, 0.1], [[0, 0.25, 0], [0.1, -0.1, 0.2]])
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(40)
+def test_box_controller_hidden(pf):
+    """box_controller with another box and a goal below it"""
+    _box_runs(pf, [-0.1, -0.2, -0.1], [0.2, 0.1, 0.15], [[0.05, 0.0, -0.3]])
+
+
+WHOLE_GAINS = dict(
+    attractive_gain=30.0,
+    threshold=0.15,
+    repulsive_gain=0.002,
+    influence=0.15,
+    joint_limit_gain=0.01,
+    joint_limit_influence=0.2,
+)
+
+
+TABLE_GAINS = dict(
+    attractive_gain=30.0,
+    threshold=0.15,
+    repulsive_gain=0.0005,
+    influence=0.1,
+    joint_limit_gain=0.01,
+    joint_limit_influence=0.2,
+)
+
+
+def _table_run(
+    pf,
+    start,
+    goal,
+    duration=2.5,
+    tolerance=0.03,
+    scene="table",
+    obstacles=(),
+    gains=TABLE_GAINS,
+    names=("table",),
+):
+    student = labkit.load_arm(scene, obstacles=list(obstacles))
+    sim = labkit.load_arm(scene, obstacles=list(obstacles))
+    q0 = reactive.inverse_kinematics(sim, np.array(start))
+    goal = np.array(goal, dtype=float)
+    command = _command(pf.whole_body_controller, "whole_body_controller")
+    names = list(names)
+
+    def controller(t, q, qd):
+        return command(student, q, goal.copy(), list(names), **gains)
+
+    return reactive.simulate(
+        sim, controller, duration, goal, q0=q0, obstacles=names, tolerance=tolerance
+    )
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(40)
+def test_table_a_to_b(pf):
+    """from A to B just above the table without touching it"""
+    run = _table_run(pf, (0.5, -0.3, 0.34), (0.5, 0.3, 0.34))
+    _check_run(run, "A = (0.5, -0.3, 0.34) to B = (0.5, 0.3, 0.34) above the table")
+    run = _table_run(pf, (0.4, 0.25, 0.35), (0.75, -0.2, 0.33))
+    _check_run(run, "A = (0.4, 0.25, 0.35) to B = (0.75, -0.2, 0.33) above the table")
+
+
+@pytest.mark.points(2)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(40)
+def test_table_goal_inside_table(pf):
+    """a goal inside the table: the arm stops above it and never touches it"""
+    goal = np.array([0.6, 0.0, 0.24])
+    run = _table_run(pf, (0.6, 0.0, 0.45), goal, gains=WHOLE_GAINS)
+    _check_run(run, "a goal inside the table", reach=False)
+    miss = np.linalg.norm(run.ee[-1, :2] - goal[:2])
+    assert miss < 0.06, (
+        f"the end effector should stop above the goal {fmt(goal)}, but ended at {fmt(run.ee[-1])}"
+    )
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(40)
+def test_whole_body_ball_and_table(pf):
+    """whole body: every link keeps clear of a ball and the table on the way from A to B"""
+    balls = [labkit.Sphere((0.45, 0.0, 0.55), 0.05, name="ball_0")]
+    run = _table_run(
+        pf,
+        (0.45, -0.3, 0.4),
+        (0.45, 0.3, 0.4),
+        duration=3.0,
+        obstacles=balls,
+        gains=WHOLE_GAINS,
+        names=("table", "ball_0"),
+    )
+    _check_run(run, "from (0.45, -0.3, 0.4) to (0.45, 0.3, 0.4) under a ball")
+
+
+@pytest.mark.points(2)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(40)
+def test_whole_body_hidden(pf):
+    """whole body with two balls, one at the elbow's height"""
+    balls = [
+        labkit.Sphere((0.2, 0.0, 0.75), 0.06, name="ball_0"),
+        labkit.Sphere((0.6, 0.0, 0.45), 0.05, name="ball_1"),
+    ]
+    run = _table_run(
+        pf,
+        (0.45, -0.3, 0.4),
+        (0.45, 0.3, 0.4),
+        duration=3.0,
+        obstacles=balls,
+        gains=WHOLE_GAINS,
+        names=("table", "ball_0", "ball_1"),
+        tolerance=0.04,
+    )
+    _check_run(run, "from (0.45, -0.3, 0.4) to (0.45, 0.3, 0.4) between two balls")
+
+
+def _moving_run(pf, height: float) -> reactive.Run:
+    goal = np.array([0.45, 0.0, 0.45])
+    path = reactive.SinusoidPath(
+        center=(0.45, 0.0, height), amplitude=(0.0, 0.35, 0.0), period=6.0, phase=-np.pi / 2
+    )
+    student, sim = labkit.load_arm("moving_obstacle"), labkit.load_arm("moving_obstacle")
+    q0 = reactive.inverse_kinematics(sim, goal)
+    command = _command(pf.moving_obstacle_controller, "moving_obstacle_controller")
+
+    def controller(t, q, qd):
+        return command(
+            student,
+            q,
+            goal.copy(),
+            path.position(t),
+            path.velocity(t),
+            **WHOLE_GAINS,
+            horizon=0.3,
+        )
+
+    return reactive.simulate(
+        sim,
+        controller,
+        3.5,
+        goal,
+        q0=q0,
+        path=path,
+        tolerance=0.05,
+        obstacles=["moving_obstacle", "table"],
+    )
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(40)
+def test_moving_obstacle(pf):
+    """a ball sweeps through the end effector: the arm dodges it and comes back"""
+    run = _moving_run(pf, 0.38)
+    _check_run(run, "a ball passing 7 cm below the end effector at up to 0.37 m/s")
+
+
+@pytest.mark.points(2)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(40)
+def test_moving_obstacle_hidden(pf):
+    """the ball sweeps straight through the end effector's position"""
+    run = _moving_run(pf, 0.45)
+    _check_run(run, "a ball passing through the end effector at up to 0.37 m/s")
