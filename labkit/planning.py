@@ -85,6 +85,14 @@ def _bisection_order(steps: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=256)
+def _fractions(steps: int) -> np.ndarray:
+    """``linspace(0, 1, steps + 1)`` (read-only, cached)."""
+    fractions = np.linspace(0.0, 1.0, steps + 1)
+    fractions.flags.writeable = False
+    return fractions
+
+
+@lru_cache(maxsize=256)
 def _bisection_fractions(steps: int) -> np.ndarray:
     """``linspace(0, 1, steps + 1)`` in :func:`_bisection_order` (read-only, cached)."""
     fractions = np.linspace(0.0, 1.0, steps + 1)[_bisection_order(steps)]
@@ -283,8 +291,9 @@ class PlanningProblem:
         resolution = self.resolution if resolution is None else float(resolution)
         if not resolution > 0:
             raise ValueError(f"resolution must be positive, got {resolution}")
-        steps = max(1, math.ceil(float(np.linalg.norm(q_b - q_a)) / resolution))
-        return q_a + np.linspace(0.0, 1.0, steps + 1)[:, None] * (q_b - q_a)
+        delta = q_b - q_a
+        steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / resolution))
+        return q_a + _fractions(steps)[:, None] * delta
 
     def _first_collision(self, qs: np.ndarray) -> tuple[int, int]:
         """(index of the first colliding row of in-bounds ``qs``, or -1; rows checked)."""
@@ -380,8 +389,10 @@ class PlanningProblem:
 
     def distance(self, a, b) -> np.ndarray | float:
         """Euclidean distance ``‖b - a‖``; broadcasts, e.g. ``(N, dof)`` against ``(dof,)``."""
-        d = np.linalg.norm(np.asarray(b, dtype=float) - np.asarray(a, dtype=float), axis=-1)
-        return float(d) if np.ndim(d) == 0 else d
+        delta = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
+        if delta.ndim == 1:
+            return math.sqrt(float(delta @ delta))
+        return np.sqrt(np.einsum("...i,...i->...", delta, delta))
 
     def interpolate(self, a, b, t) -> np.ndarray:
         """``a + t (b - a)``: shape (dof,) for a scalar ``t``, (M, dof) for ``t`` of shape (M,)."""

@@ -1,3 +1,5 @@
+# labkit: instructor-only
+# (benchmarks/ is not part of the student bundle)
 """Smoke test of benchmarks/planning.py: it runs and prints its table (no timing assertions).
 
 OMPL is in the ``bench`` extra, not ``dev``, so where it is missing (CI) the test is skipped.
