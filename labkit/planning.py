@@ -233,10 +233,9 @@ class PlanningProblem:
             inside = self.world.colliding_obstacles(q)
             if inside:
                 return "inside obstacle(s) " + ", ".join(inside)
-            distance, _ = self.world.distance_and_gradient(q[None])
             return (
                 f"within the safety margin {self.margin:g} of an obstacle "
-                f"(signed distance {distance[0]:.4g})"
+                f"(signed distance {self.world.signed_distance(q):.4g})"
             )
         if self.arm is not None:
             pairs = sorted({tuple(sorted((a, b))) for a, b, _ in self.arm.contacts(q)})
