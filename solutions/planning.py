@@ -394,7 +394,10 @@ def rrt_star(
 
     It runs all ``max_iterations`` and returns the cheapest path to the goal
     found (nodes within ``step_size`` of the goal with a valid edge to it), so
-    more iterations never give a longer path. Stats: ``{"nodes", "parents",
+    more iterations never give a longer path. Draw the random numbers
+    iteration by iteration, as in :func:`rrt` (not all at the start): then a
+    run of ``n`` iterations repeats the first ``n`` of a longer run with the
+    same seed, which is how this property is checked. Stats: ``{"nodes", "parents",
     "cost", "iterations", "checks", "time"}``.
     """
     # BEGIN SOLUTION hint: keep children lists so a rewire can lower the costs of a whole subtree

@@ -293,7 +293,8 @@ def test_rrt_star_cost_never_increases(planning):
         assert all(b <= a + 1e-9 for a, b in zip(costs[:-1], costs[1:], strict=True)), (
             f"with seed {seed} the path lengths after 250, 500, 1000 iterations are "
             f"{np.round(costs, 3).tolist()}: more iterations must never give a longer path "
-            "(run all iterations and return the cheapest goal connection)"
+            "(run all iterations, return the cheapest goal connection, and draw random numbers "
+            "iteration by iteration so that a shorter run repeats the start of a longer one)"
         )
         finite = [cost for cost in costs if np.isfinite(cost)]
         improved += finite[-1] < finite[0] - 1e-6
