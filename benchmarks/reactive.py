@@ -31,6 +31,7 @@ from labkit import reactive
 from labkit.submission import exercise
 
 PERIOD_MS = 1.0
+TARGET_MS = 0.2  # issue 4: at most 0.2 ms per whole-body controller step on one core
 START, GOAL = np.array([0.45, -0.3, 0.4]), np.array([0.45, 0.3, 0.4])
 
 
@@ -98,6 +99,12 @@ def timing(pf) -> None:
         print(f"{name:44s} {ms:8.3f} {ms / PERIOD_MS:8.1%} {ms / step:10.1f}")
     print(
         f"naive / closest_points: {rows['naive query (distances + point_jacobian)'] / rows['closest_points']:.1f}x"
+    )
+    whole = rows["whole_body_controller"]
+    verdict = "within" if whole <= TARGET_MS else "over"
+    print(
+        f"whole-body step {whole:.3f} ms = {whole / PERIOD_MS:.0%} of the 1 ms period, "
+        f"{verdict} the target of {TARGET_MS} ms"
     )
 
 

@@ -518,7 +518,7 @@ def moving_obstacle_controller(
     threshold: float = 0.15,
     repulsive_gain: float = 0.002,
     influence: float = 0.15,
-    horizon: float = 0.3,
+    horizon: float = 0.2,
     joint_limit_gain: float = 0.01,
     joint_limit_influence: float = 0.2,
 ) -> np.ndarray:
@@ -529,12 +529,20 @@ def moving_obstacle_controller(
     distance queries see it. For the pairs with the moving obstacle, repel with
     the :func:`predicted_distance` ``horizon`` seconds ahead instead of
     :math:`D`: an obstacle that approaches at speed :math:`v` is felt as if
-    :math:`vT` closer, so the arm gets out of its way in time. Static
-    obstacles (the table) repel as in :func:`whole_body_controller`.
+    :math:`vT` closer, so the arm starts to get out of its way while it is
+    still far (an arm needs time to speed up: the Franka's joints accelerate at
+    7.5–20 rad/s², so ~0.2 s to full speed). Static obstacles (the table)
+    repel as in :func:`whole_body_controller`.
+
+    An obstacle at :math:`D` whose predicted distance is within :math:`Q^*` must
+    be seen: query the pairs up to :math:`Q^* + T \lVert v \rVert` (the
+    ``influence`` argument of ``closest_points``), and keep :math:`Q^*` in the
+    repulsive force (pairs with :math:`D > Q^*`, or :math:`D_{pred} > Q^*`, give no force).
+    ``horizon=0`` is :func:`whole_body_controller`: the distance only.
 
     Returns:
         :math:`\dot q` (7,) in rad/s.
     """
     q = np.asarray(q, dtype=float)
     obstacle_velocity = np.asarray(obstacle_velocity, dtype=float)
-    raise NotImplementedError("implement moving_obstacle_controller in exercises/potential_fields.py (hint: set the obstacle position, closest_points, predicted_distance for its pairs)")
+    raise NotImplementedError("implement moving_obstacle_controller in exercises/potential_fields.py (hint: set the obstacle position, closest_points up to Q* + T|v|, predicted_distance for its pairs)")

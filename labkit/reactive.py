@@ -31,6 +31,7 @@ import math
 import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from itertools import compress
 
 import mujoco
 import numpy as np
@@ -38,6 +39,7 @@ import numpy as np
 from labkit.arm import FrankaArm
 
 __all__ = [
+    "ACCELERATION_LIMITS",
     "MODES",
     "ClearanceMonitor",
     "Proximity",
@@ -52,6 +54,10 @@ __all__ = [
 
 #: the command a controller returns: joint velocities (rad/s) or joint torques (N m)
 MODES = ("velocity", "torque")
+
+#: the Franka's joint acceleration limits (rad/s², Franka Control Interface documentation);
+#: the real robot rejects velocity commands that change faster
+ACCELERATION_LIMITS = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
 
 
 # ----------------------------------------------------------------- proximity
@@ -82,8 +88,26 @@ class Proximity:
 
 
 @dataclass
+class _Pairs:
+    """One selection of (robot geom, obstacle geom) pairs, and the buffers a query on it reuses."""
+
+    robot: np.ndarray  # (P,) geom ids
+    obstacle: np.ndarray  # (P,)
+    near: _Prefilter  # which pairs may be within reach
+    points: np.ndarray  # (P, 6) witness points, written by mj_geomDistance
+    jacobians: np.ndarray  # (P, 3, nv) robot witness point Jacobians, written by mj_jac
+    # per pair: index, robot id, obstacle id, its row of ``points``, its Jacobian, robot point
+    # and robot body — Python ints and ready views, since numpy scalars and new views cost
+    # microseconds each in the hot loop
+    items: list
+    robot_names: list[str]
+    obstacle_names: list[str]
+    body_names: list[str]
+
+
+@dataclass
 class _Query:
-    """What proximity queries on one arm reuse: a private ``MjData``, ids, names and buffers."""
+    """What proximity queries on one arm reuse: a private ``MjData``, ids, names and selections."""
 
     model: mujoco.MjModel
     data: mujoco.MjData
@@ -92,10 +116,13 @@ class _Query:
     movable: np.ndarray  # (ngeom,) bool: robot geoms that move with the joints
     obstacle_all: dict[str, int]
     robot_by_name: dict[str, int]
-    selection: dict = field(default_factory=dict)  # selection key -> (robot ids, obstacle ids)
-    geom_body: list[int] = field(default_factory=list)
-    jacp: np.ndarray | None = None
-    buffers: tuple | None = None  # distances, witness points and Jacobians of the pairs
+    qpos: np.ndarray  # views into ``data`` (they stay valid): the whole qpos, the arm's part,
+    arm_qpos: np.ndarray  # the end effector's position and the arm's columns of its Jacobian
+    ee: np.ndarray
+    jacp: np.ndarray
+    ee_jacobian: np.ndarray
+    dofs: slice  # the arm's 7 dofs (a slice: indexing with arm.dof_adr costs microseconds)
+    selection: dict = field(default_factory=dict)  # selection key -> _Pairs
 
 
 _QUERIES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -116,16 +143,25 @@ def _query(arm: FrankaArm) -> _Query:
         movable = np.zeros(model.ngeom, dtype=bool)
         movable[[model.geom(name).id for name in robot_link_geoms(arm)]] = True
         names = [model.geom(g).name for g in range(model.ngeom)]
+        data = mujoco.MjData(model)
+        dof0 = int(arm.dof_adr[0])
+        assert np.array_equal(arm.dof_adr, np.arange(dof0, dof0 + 7)), "arm dofs not contiguous"
+        dofs = slice(dof0, dof0 + 7)
+        jacp = np.zeros((3, model.nv))
         query = _Query(
             model=model,
-            data=mujoco.MjData(model),
+            data=data,
             names=names,
             body_names=[model.body(b).name for b in range(model.nbody)],
             movable=movable,
             obstacle_all={names[int(g)]: int(g) for g in arm.obstacle_geoms},
             robot_by_name={names[int(g)]: int(g) for g in arm.robot_geoms},
-            geom_body=model.geom_bodyid.tolist(),
-            jacp=np.zeros((3, model.nv)),
+            qpos=data.qpos,
+            arm_qpos=data.qpos[arm._qslice],
+            ee=data.site_xpos[arm.ee_site],
+            jacp=jacp,
+            ee_jacobian=jacp[:, dofs],
+            dofs=dofs,
         )
         _QUERIES[arm] = query
     return query
@@ -140,17 +176,57 @@ def _select(names: Sequence[str] | str | None, pool: dict[str, int], what: str) 
     return [pool[n] for n in names]
 
 
-def _key(obstacles, robot_geoms) -> tuple:
-    return (
-        obstacles if obstacles is None or isinstance(obstacles, str) else tuple(obstacles),
-        robot_geoms if robot_geoms is None or isinstance(robot_geoms, str) else tuple(robot_geoms),
-    )
+class _Prefilter:
+    """Which pairs may come within reach: the robot geom's bounding sphere against the
+    obstacle's world-aligned bounding box, ``dist(c_r, box_o) < r_r + reach``.
+
+    The geoms lie inside those bounds, so a pair that fails the test is farther apart than
+    ``reach`` and ``mj_geomDistance`` need not be called. The boxes of static obstacles
+    (welded to the world) are computed once; a moving (e.g. mocap) obstacle's box is its
+    bounding sphere's, updated every call; planes always pass.
+    """
+
+    def __init__(self, model, data, robot: np.ndarray, obstacle: np.ndarray):
+        mujoco.mj_kinematics(model, data)  # the static geoms' poses
+        rotation = data.geom_xmat[obstacle].reshape(-1, 3, 3)
+        aabb = model.geom_aabb[obstacle]  # centre and half sizes in the geom frame
+        centre = data.geom_xpos[obstacle] + np.einsum("pij,pj->pi", rotation, aabb[:, :3])
+        half = np.einsum("pij,pj->pi", np.abs(rotation), aabb[:, 3:])
+        plane = model.geom_type[obstacle] == mujoco.mjtGeom.mjGEOM_PLANE
+        half[plane] = np.inf
+        self.lower, self.upper = centre - half, centre + half
+        static = model.body_weldid[model.geom_bodyid[obstacle]] == 0
+        self.moving = np.flatnonzero(~static & ~plane)
+        self.moving_geoms = obstacle[self.moving]
+        self.moving_radius = model.geom_rbound[self.moving_geoms][:, None]
+        self.robot, self.robot_bound = robot, model.geom_rbound[robot]
+        self.reach, self.bound2 = math.nan, self.robot_bound
+
+    def __call__(self, data, reach: float) -> list[bool]:
+        if reach != self.reach:  # the squared bound, cached for a repeated reach
+            self.reach, self.bound2 = reach, (self.robot_bound + reach) ** 2
+        if len(self.moving):
+            centre = data.geom_xpos[self.moving_geoms]
+            self.lower[self.moving] = centre - self.moving_radius
+            self.upper[self.moving] = centre + self.moving_radius
+        centre = data.geom_xpos.take(self.robot, axis=0)
+        gap = np.maximum(self.lower - centre, centre - self.upper)
+        np.maximum(gap, 0.0, out=gap)
+        return (np.einsum("ij,ij->i", gap, gap) < self.bound2).tolist()
 
 
-def _pairs(cache: _Query, obstacles, robot_geoms) -> tuple[np.ndarray, np.ndarray]:
-    """Robot and obstacle geom ids (P,) of every chosen pair (cached per selection)."""
-    key = _key(obstacles, robot_geoms)
-    pairs = cache.selection.get(key)
+def _pairs(cache: _Query, obstacles, robot_geoms) -> _Pairs:
+    """Every chosen (robot geom, obstacle geom) pair (cached per selection)."""
+    try:
+        key = (
+            obstacles if obstacles is None or isinstance(obstacles, str) else tuple(obstacles),
+            robot_geoms
+            if robot_geoms is None or isinstance(robot_geoms, str)
+            else tuple(robot_geoms),
+        )
+        pairs = cache.selection.get(key)
+    except TypeError:  # unhashable names: resolved below, with their error messages
+        key, pairs = None, None
     if pairs is None:
         if obstacles is None:
             obstacle_ids = [g for name, g in cache.obstacle_all.items() if name != "floor"]
@@ -160,30 +236,37 @@ def _pairs(cache: _Query, obstacles, robot_geoms) -> tuple[np.ndarray, np.ndarra
             robot_ids = np.flatnonzero(cache.movable).tolist()
         else:
             robot_ids = _select(robot_geoms, cache.robot_by_name, "robot geoms")
+        model = cache.model
         robot = np.array([r for r in robot_ids for _ in obstacle_ids], dtype=int)
         obstacle = np.array([o for _ in robot_ids for o in obstacle_ids], dtype=int)
-        pairs = cache.selection[key] = (robot, obstacle)
-        # Python ints for the hot loop: numpy scalars are slow to hand to MuJoCo
-        cache.selection[("lists",) + key] = list(
-            zip(robot.tolist(), obstacle.tolist(), strict=True)
+        points = np.zeros((len(robot), 6))
+        jacobians = np.zeros((len(robot), 3, model.nv))
+        bodies = model.geom_bodyid[robot].tolist()
+        pairs = _Pairs(
+            robot=robot,
+            obstacle=obstacle,
+            near=_Prefilter(model, cache.data, robot, obstacle),
+            points=points,
+            jacobians=jacobians,
+            items=list(
+                zip(
+                    range(len(robot)),
+                    robot.tolist(),
+                    obstacle.tolist(),
+                    list(points),
+                    list(jacobians),
+                    list(points[:, :3]),
+                    bodies,
+                    strict=True,
+                )
+            ),
+            robot_names=[cache.names[r] for r in robot.tolist()],
+            obstacle_names=[cache.names[o] for o in obstacle.tolist()],
+            body_names=[cache.body_names[b] for b in bodies],
         )
+        if key is not None:
+            cache.selection[key] = pairs
     return pairs
-
-
-def _candidates(model, data, robot: np.ndarray, obstacle: np.ndarray, reach: float) -> list:
-    """The pairs whose bounding spheres come within ``reach`` (planes always count).
-
-    (A tighter bound for boxes, from the robot geom's centre in the box frame,
-    skips most table pairs but costs more numpy work than the distance calls it saves.)
-    """
-    if len(robot) == 0:
-        return []
-    rel = data.geom_xpos[robot] - data.geom_xpos[obstacle]
-    obstacle_bound = model.geom_rbound[obstacle]
-    bound = model.geom_rbound[robot] + obstacle_bound + reach
-    # rbound is 0 for planes (infinite): never filter those out
-    near = (np.einsum("ij,ij->i", rel, rel) < bound * bound) | (obstacle_bound == 0)
-    return np.flatnonzero(near).tolist()
 
 
 _EMPTY3 = np.zeros((0, 3))
@@ -206,87 +289,82 @@ def closest_points(
     The simulation state ``arm.data`` is not changed. The result also holds
     the end effector's position ``ee`` and (3, 7) Jacobian ``ee_jacobian``.
 
-    How: one ``mj_kinematics`` pass; pairs whose bounding spheres are farther
-    apart than ``influence`` are skipped; the others get MuJoCo's
-    ``mj_geomDistance`` (with ``distmax = influence``) and, when closer, the
-    Jacobian of the robot witness point from ``mj_jac``. (``mj_collision``
-    with contact margins would be one call, but it misses capsule–box pairs
-    within the margin, e.g. the hand above the table, so it is not used.)
+    How: one ``mj_kinematics`` pass; pairs where the robot geom's bounding
+    sphere is farther than ``influence`` from the obstacle's bounding box are
+    skipped (one vectorised test); the others get MuJoCo's ``mj_geomDistance``
+    (with ``distmax = influence``) and, when closer, the Jacobian of the robot
+    witness point from ``mj_jac``. Measured in ``benchmarks/reactive.py``.
+    (``mj_collision`` with contact margins would be one call, but it misses
+    capsule–box pairs within the margin, e.g. the hand above the table, so it
+    is not used.)
     """
     q = arm.check_q(q)
     if not (math.isfinite(influence) and influence > 0):
         raise ValueError(f"influence must be a positive distance in metres, got {influence!r}")
     cache = _query(arm)
     model, data = cache.model, cache.data
-    robot, obstacle = _pairs(cache, obstacles, robot_geoms)
-    data.qpos[:] = arm.data.qpos
-    data.qpos[arm.qpos_adr] = q
+    pairs = _pairs(cache, obstacles, robot_geoms)
+    cache.qpos[:] = arm.data.qpos
+    cache.arm_qpos[:] = q
     if model.nmocap:
         data.mocap_pos[:] = arm.data.mocap_pos
         data.mocap_quat[:] = arm.data.mocap_quat
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)  # the Jacobians need the com-based frames
-    # a slice: indexing with arm.dof_adr costs several microseconds per call
-    dofs = slice(int(arm.dof_adr[0]), int(arm.dof_adr[0]) + 7)
-    site, jacp = arm.ee_site, cache.jacp
-    mujoco.mj_jacSite(model, data, jacp, None, site)
-    ee, ee_jacobian = data.site_xpos[site].copy(), jacp[:, dofs].copy()
-    geom_distance, jac = mujoco.mj_geomDistance, mujoco.mj_jac
-    buffers = cache.buffers
-    if buffers is None or len(buffers[0]) < len(robot):
-        size = len(robot)
-        buffers = cache.buffers = (
-            np.zeros(size),
-            np.zeros((size, 6)),
-            np.zeros((size, 3, model.nv)),
-        )
-    distance, points, jacobians = buffers
-    found: list[tuple[int, int, int]] = []  # (robot geom, obstacle geom, robot body)
-    pair_list, bodies_of = (
-        cache.selection[("lists",) + _key(obstacles, robot_geoms)],
-        cache.geom_body,
-    )
-    for i in _candidates(model, data, robot, obstacle, influence):
-        r, o = pair_list[i]
-        n = len(found)
-        row = points[n]
-        d = geom_distance(model, data, r, o, influence, row)
-        if d < influence:
-            distance[n] = d
-            body = bodies_of[r]
-            jac(model, data, jacobians[n], None, row[:3], body)
-            found.append((r, o, body))
-    count = len(found)
-    if not count:
+    mujoco.mj_jacSite(model, data, cache.jacp, None, arm.ee_site)
+    ee, ee_jacobian, dofs = cache.ee.copy(), cache.ee_jacobian.copy(), cache.dofs
+    if not len(pairs.robot):
         return Proximity(
             np.zeros(0), _EMPTY3, _EMPTY3, _EMPTY3, _EMPTYJ, (), (), (), ee, ee_jacobian
         )
-    distance = distance[:count].copy()
-    robot_point, obstacle_point = points[:count, :3].copy(), points[:count, 3:].copy()
+    near = pairs.near(data, influence)
+    geom_distance, jac = mujoco.mj_geomDistance, mujoco.mj_jac
+    index, measured = [], []
+    for i, r, o, row, jacobian, point, body in compress(pairs.items, near):
+        d = geom_distance(model, data, r, o, influence, row)
+        if d < influence:
+            index.append(i)
+            measured.append(d)
+            jac(model, data, jacobian, None, point, body)
+    if not index:
+        return Proximity(
+            np.zeros(0), _EMPTY3, _EMPTY3, _EMPTY3, _EMPTYJ, (), (), (), ee, ee_jacobian
+        )
+    distance = np.array(measured)
+    found = np.array(index)
+    # copies (take is the fast gather): the rows are overwritten by the next query
+    points = pairs.points.take(found, axis=0)
+    jacobian = pairs.jacobians.take(found, axis=0)[:, :, dofs].copy()
+    robot_point, obstacle_point = points[:, :3], points[:, 3:]
     delta = robot_point - obstacle_point
     norm = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-    # When the geoms overlap the witness points have crossed: flip to push them apart.
-    sign = np.where(distance >= 0, 1.0, -1.0)
-    for i in np.flatnonzero(norm < 1e-9):  # touching: use the line between the geom centres
-        r, o, _ = found[i]
-        delta[i] = data.geom_xpos[r] - data.geom_xpos[o]
-        norm[i], sign[i] = max(float(np.linalg.norm(delta[i])), 1e-12), 1.0
-    sign /= norm
-    gradient = delta * sign[:, None]
-    jacobian = jacobians[:count, :, dofs].copy()
-    names, body_names = cache.names, cache.body_names
-    return Proximity(
+    if min(norm.tolist()) < 1e-9:  # (faster than norm.min() for a few pairs)
+        small = norm < 1e-9
+        sign = np.where(distance >= 0, 1.0, -1.0)
+        for i in np.flatnonzero(small):  # touching: use the line between the geom centres
+            r, o = pairs.robot[index[i]], pairs.obstacle[index[i]]
+            delta[i] = data.geom_xpos[r] - data.geom_xpos[o]
+            norm[i], sign[i] = max(float(np.linalg.norm(delta[i])), 1e-12), 1.0
+        scale = sign / norm
+    else:
+        # When the geoms overlap the witness points have crossed: flip to push them apart.
+        scale = np.copysign(1.0 / norm, distance)
+    delta *= scale[:, None]
+    # Proximity(...) without its generated __init__ (one frozen-setattr per field, ~3 µs)
+    result = object.__new__(Proximity)
+    result.__dict__.update(
         distance=distance,
         robot_point=robot_point,
         obstacle_point=obstacle_point,
-        gradient=gradient,
+        gradient=delta,
         jacobian=jacobian,
-        robot_geom=tuple(names[f[0]] for f in found),
-        obstacle_geom=tuple(names[f[1]] for f in found),
-        robot_body=tuple(body_names[f[2]] for f in found),
+        robot_geom=tuple(map(pairs.robot_names.__getitem__, index)),
+        obstacle_geom=tuple(map(pairs.obstacle_names.__getitem__, index)),
+        robot_body=tuple(map(pairs.body_names.__getitem__, index)),
         ee=ee,
         ee_jacobian=ee_jacobian,
     )
+    return result
 
 
 def inverse_kinematics(
@@ -347,8 +425,8 @@ class ClearanceMonitor:
     """The smallest signed distance between the moving robot geoms and chosen obstacles.
 
     It reads positions from a simulation ``MjData`` but runs the kinematics on
-    its own copy, and measures every pair with ``mj_geomDistance`` (pairs whose
-    bounding spheres are farther apart than ``distmax`` are skipped). A
+    its own copy, and measures every pair with ``mj_geomDistance`` (pairs that
+    are farther apart than ``distmax`` by their bounds are skipped). A
     clearance of ``distmax`` means "at least ``distmax``".
     """
 
@@ -365,10 +443,13 @@ class ClearanceMonitor:
         if not ids:
             raise ValueError("no obstacles to measure the clearance to")
         robot_ids = [arm.model.geom(name).id for name in robot_link_geoms(arm)]
+        model = arm.model
         self.robot = np.array([r for r in robot_ids for _ in ids], dtype=int)
         self.obstacle = np.array([o for _ in robot_ids for o in ids], dtype=int)
-        self.model, self.data, self.distmax = arm.model, mujoco.MjData(arm.model), float(distmax)
-        self.names = [arm.model.geom(g).name for g in range(arm.model.ngeom)]
+        self._items = list(zip(self.robot.tolist(), self.obstacle.tolist(), strict=True))
+        self.model, self.data, self.distmax = model, mujoco.MjData(model), float(distmax)
+        self._near = _Prefilter(model, self.data, self.robot, self.obstacle)
+        self.names = [model.geom(g).name for g in range(model.ngeom)]
         self._fromto = np.zeros(6)
         self.closest: tuple[str, str] = ("", "")
 
@@ -380,13 +461,14 @@ class ClearanceMonitor:
             data.mocap_pos[:] = sim.mocap_pos
             data.mocap_quat[:] = sim.mocap_quat
         mujoco.mj_kinematics(model, data)
-        best, pair = self.distmax, ("", "")
-        for i in _candidates(model, data, self.robot, self.obstacle, self.distmax):
-            r, o = int(self.robot[i]), int(self.obstacle[i])
-            d = mujoco.mj_geomDistance(model, data, r, o, self.distmax, self._fromto)
+        near = self._near(data, self.distmax)
+        best, closest = self.distmax, None
+        geom_distance, distmax, fromto = mujoco.mj_geomDistance, self.distmax, self._fromto
+        for r, o in compress(self._items, near):
+            d = geom_distance(model, data, r, o, distmax, fromto)
             if d < best:
-                best, pair = d, (self.names[r], self.names[o])
-        self.closest = pair
+                best, closest = d, (r, o)
+        self.closest = ("", "") if closest is None else tuple(self.names[g] for g in closest)
         return float(best)
 
 
@@ -478,6 +560,7 @@ def simulate(
     moving_obstacle: str = "moving_obstacle",
     record_every: int = 1,
     on_step: Callable[[float, np.ndarray], None] | None = None,
+    acceleration_limits=None,
 ) -> Run:
     """Run ``controller`` in closed loop on the simulated ``arm`` for ``duration`` seconds.
 
@@ -488,7 +571,11 @@ def simulate(
       scaled down as a whole to the velocity limits and integrated into the servo reference,
       ``q_ref ← clip(q_ref + q̇_cmd Δt, lower, upper)``; the servos get
       ``q_ref + (k_v / k_p) q̇_cmd``, which cancels the lag their damping
-      would cause;
+      would cause. With ``acceleration_limits`` (rad/s², e.g.
+      :data:`ACCELERATION_LIMITS`, the real Franka's) the change of ``q̇_cmd``
+      from one step to the next is scaled down as a whole to ``a_max Δt``, as
+      the robot's own rate limiter does: the arm cannot change its velocity at
+      once (default: no limit, an ideal velocity source);
     * ``mode="torque"`` (torque-actuated arm): joint torques, clipped to the
       torque limits. Gravity compensation is the controller's job.
 
@@ -515,6 +602,14 @@ def simulate(
         raise ValueError(f"goal must be an end-effector position (3 numbers), got {goal!r}")
     if not (isinstance(record_every, int) and record_every >= 1):
         raise ValueError(f"record_every must be a positive integer, got {record_every!r}")
+    if acceleration_limits is not None:
+        if mode != "velocity":
+            raise ValueError("acceleration_limits apply to velocity commands (mode='velocity')")
+        acceleration_limits = np.broadcast_to(np.asarray(acceleration_limits, dtype=float), (7,))
+        if not np.all(np.isfinite(acceleration_limits) & (acceleration_limits > 0)):
+            raise ValueError(
+                f"acceleration_limits must be positive rad/s², got {acceleration_limits!r}"
+            )
     model, data = arm.model, arm.data
     mocap = -1
     if path is not None:
@@ -531,6 +626,8 @@ def simulate(
     qa, va = arm._qslice, arm.dof_adr
     lower, upper, vmax, tmax = arm.lower, arm.upper, arm.velocity_limits, arm.torque_limits
     reference = data.qpos[qa].copy()
+    previous = np.zeros(7)  # the last velocity command (the arm starts at rest)
+    max_change = None if acceleration_limits is None else acceleration_limits * model.opt.timestep
     # A position servo tau = kp (ctrl - q) - kv q̇ trails a moving reference by (kv / kp) q̇;
     # feeding that forward makes it track the commanded velocity without lag.
     lag = (
@@ -565,6 +662,10 @@ def simulate(
         if mode == "velocity":
             # Scale the whole vector (not joint by joint): clipping would turn its direction.
             qdot = command / max(1.0, float(np.max(np.abs(command) / vmax)))
+            if max_change is not None:
+                change = qdot - previous
+                qdot = previous + change / max(1.0, float(np.max(np.abs(change) / max_change)))
+                previous = qdot
             reference = np.clip(reference + qdot * dt, lower, upper)
             data.ctrl[:7] = reference + lag * qdot
         else:

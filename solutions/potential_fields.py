@@ -124,10 +124,10 @@ def attractive_force(q, q_goal, gain: float, threshold: float = np.inf) -> np.nd
     q, q_goal = np.asarray(q, dtype=float), np.asarray(q_goal, dtype=float)
     # BEGIN SOLUTION hint: the gradient of ½ k d² is k (q - q_goal); of k d* d it is k d* (q - q_goal) / d
     error = q - q_goal
-    d = float(np.linalg.norm(error))
+    d = float(error @ error) ** 0.5  # ‖error‖ (np.linalg.norm is slower for a 1 kHz loop)
     if d <= threshold:
         return -gain * error
-    return -gain * threshold * error / d
+    return error * (-gain * threshold / d)
     # END SOLUTION
 
 
@@ -336,13 +336,15 @@ def joint_limit_force(q, lower, upper, gain: float, influence: float) -> np.ndar
     q = np.asarray(q, dtype=float)
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     # BEGIN SOLUTION hint: per joint, repulsive_force(q - lower, +1, ...) pushes up, from upper - q down
-    force = np.zeros_like(q)
-    for i in range(len(q)):
-        if q[i] - lower[i] <= influence:
-            force[i] += repulsive_force(q[i] - lower[i], [1.0], gain, influence)[0]
-        if upper[i] - q[i] <= influence:
-            force[i] -= repulsive_force(upper[i] - q[i], [1.0], gain, influence)[0]
-    return force
+    force = [0.0] * len(q)
+    # Python floats: a controller calls this every millisecond, numpy scalars are slower
+    limits = zip(q.tolist(), lower.tolist(), upper.tolist(), strict=True)
+    for i, (angle, low, high) in enumerate(limits):
+        if angle - low <= influence:
+            force[i] += float(repulsive_force(angle - low, [1.0], gain, influence)[0])
+        if high - angle <= influence:
+            force[i] -= float(repulsive_force(high - angle, [1.0], gain, influence)[0])
+    return np.array(force)
     # END SOLUTION
 
 
@@ -589,8 +591,9 @@ def whole_body_controller(
     # repulsive_force for all pairs at once (every pair is within Q*): a loop over
     # the pairs gives the same result, this is faster within the 1 ms period
     d = np.maximum(near.distance, MIN_DISTANCE)
-    forces = (repulsive_gain * (1 / d - 1 / influence) / d**2)[:, None] * near.gradient
-    qdot += np.einsum("pij,pi->j", near.jacobian, forces)
+    forces = near.gradient * (repulsive_gain * (1 / d - 1 / influence) / (d * d))[:, None]
+    # Σ_i J_iᵀ f_i as one product: the (P, 3, 7) Jacobians stacked into (3P, 7)
+    qdot += forces.ravel() @ near.jacobian.reshape(-1, 7)
     limits = joint_limit_force(q, arm.lower, arm.upper, joint_limit_gain, joint_limit_influence)
     return qdot + limits
     # END SOLUTION
@@ -608,7 +611,7 @@ def moving_obstacle_controller(
     threshold: float = 0.15,
     repulsive_gain: float = 0.002,
     influence: float = 0.15,
-    horizon: float = 0.3,
+    horizon: float = 0.2,
     joint_limit_gain: float = 0.01,
     joint_limit_influence: float = 0.2,
 ) -> np.ndarray:
@@ -619,26 +622,35 @@ def moving_obstacle_controller(
     distance queries see it. For the pairs with the moving obstacle, repel with
     the :func:`predicted_distance` ``horizon`` seconds ahead instead of
     :math:`D`: an obstacle that approaches at speed :math:`v` is felt as if
-    :math:`vT` closer, so the arm gets out of its way in time. Static
-    obstacles (the table) repel as in :func:`whole_body_controller`.
+    :math:`vT` closer, so the arm starts to get out of its way while it is
+    still far (an arm needs time to speed up: the Franka's joints accelerate at
+    7.5–20 rad/s², so ~0.2 s to full speed). Static obstacles (the table)
+    repel as in :func:`whole_body_controller`.
+
+    An obstacle at :math:`D` whose predicted distance is within :math:`Q^*` must
+    be seen: query the pairs up to :math:`Q^* + T \lVert v \rVert` (the
+    ``influence`` argument of ``closest_points``), and keep :math:`Q^*` in the
+    repulsive force (pairs with :math:`D > Q^*`, or :math:`D_{pred} > Q^*`, give no force).
+    ``horizon=0`` is :func:`whole_body_controller`: the distance only.
 
     Returns:
         :math:`\dot q` (7,) in rad/s.
     """
     q = np.asarray(q, dtype=float)
     obstacle_velocity = np.asarray(obstacle_velocity, dtype=float)
-    # BEGIN SOLUTION hint: set the obstacle position, closest_points, predicted_distance for its pairs
+    # BEGIN SOLUTION hint: set the obstacle position, closest_points up to Q* + T|v|, predicted_distance for its pairs
     arm.set_obstacle_position(obstacle, obstacle_position)
     # look further for the moving obstacle: it may close the gap within the horizon
     reach = influence + horizon * float(np.linalg.norm(obstacle_velocity))
     near = reactive.closest_points(arm, q, None, reach)
     qdot = near.ee_jacobian.T @ attractive_force(near.ee, x_goal, attractive_gain, threshold)
-    for d, gradient, jacobian, name in zip(
-        near.distance, near.gradient, near.jacobian, near.obstacle_geom, strict=True
-    ):
-        if name == obstacle:
-            d = predicted_distance(d, gradient, obstacle_velocity, horizon)
-        qdot += jacobian.T @ repulsive_force(d, gradient, repulsive_gain, influence)
+    # predicted_distance and repulsive_force for all pairs at once (a loop over the
+    # pairs gives the same result, this is faster within the 1 ms period)
+    moving = np.array([name == obstacle for name in near.obstacle_geom], dtype=bool)
+    closing = np.maximum(near.gradient @ obstacle_velocity, 0.0)
+    d = np.maximum(near.distance - horizon * closing * moving, MIN_DISTANCE)
+    magnitude = np.where(d <= influence, repulsive_gain * (1 / d - 1 / influence) / (d * d), 0.0)
+    qdot += (near.gradient * magnitude[:, None]).ravel() @ near.jacobian.reshape(-1, 7)
     return qdot + joint_limit_force(
         q, arm.lower, arm.upper, joint_limit_gain, joint_limit_influence
     )

@@ -148,6 +148,32 @@ def test_simulate_velocity_mode_and_metrics():
     }
 
 
+def test_simulate_acceleration_limits_ramp_the_velocity():
+    cmd = np.array([1.0, 0, 0, 0, 0, 0, 0])
+    moved = {}
+    for name, limits in [("ideal", None), ("franka", reactive.ACCELERATION_LIMITS)]:
+        arm = labkit.load_arm("empty")
+        goal = arm.fk(arm.home)[0]
+        run = reactive.simulate(
+            arm, lambda t, q, qd: cmd, 0.1, goal, obstacles=["floor"], acceleration_limits=limits
+        )
+        moved[name] = run.q[-1, 0] - run.q[0, 0]
+        speed = np.diff(run.q[:, 0]) / run.dt
+    # joint 1 reaches 1 rad/s after 1/15 s: 1/30 rad behind the ideal velocity source
+    assert moved["ideal"] == pytest.approx(0.1, abs=3e-3)
+    assert moved["franka"] == pytest.approx(0.1 - 1 / 30, abs=3e-3)
+    assert speed[10] < 0.25 and speed[-1] == pytest.approx(1.0, abs=0.03)
+    arm = labkit.load_arm("empty", actuation="torque")
+    with pytest.raises(ValueError, match="velocity"):
+        reactive.simulate(
+            arm, lambda t, q, qd: np.zeros(7), 0.1, goal, mode="torque", acceleration_limits=10.0
+        )
+    with pytest.raises(ValueError, match="positive"):
+        reactive.simulate(
+            labkit.load_arm("empty"), lambda t, q, qd: cmd, 0.1, goal, acceleration_limits=-1.0
+        )
+
+
 def test_simulate_detects_a_stall_and_checks_its_inputs():
     arm = labkit.load_arm("empty")
     far = np.array([0.8, 0.0, 0.3])

@@ -587,50 +587,91 @@ def test_whole_body_hidden(pf):
     _check_run(run, "from (0.45, -0.3, 0.4) to (0.45, 0.3, 0.4) between two balls")
 
 
-def _moving_run(pf, height: float) -> reactive.Run:
-    goal = np.array([0.45, 0.0, 0.45])
-    path = reactive.SinusoidPath(
-        center=(0.45, 0.0, height), amplitude=(0.0, 0.35, 0.0), period=6.0, phase=-np.pi / 2
+MOVING_HORIZON = 0.2
+
+
+def _ball_path(hold, offset, direction, speed: float = 2.0) -> reactive.SinusoidPath:
+    """A ball thrown past ``hold + offset`` along ``direction`` at up to ``speed``: one pass.
+
+    It starts 1 m before the crossing point and crosses it after ~0.5 s; the
+    sinusoid's amplitude (2 m) is far beyond the workspace, so it does not come back.
+    """
+    amplitude = 2.0
+    return reactive.SinusoidPath(
+        center=np.asarray(hold, dtype=float) + np.asarray(offset, dtype=float),
+        amplitude=amplitude * np.asarray(direction, dtype=float),
+        period=2 * np.pi * amplitude / speed,
+        phase=-np.arcsin(1.0 / amplitude),
     )
+
+
+def _moving_run(pf, hold, offset, direction, horizon: float = MOVING_HORIZON) -> reactive.Run:
+    """The arm holds ``hold`` while a ball flies through; the loop enforces the Franka's
+    acceleration limits (:data:`labkit.reactive.ACCELERATION_LIMITS`)."""
+    hold = np.array(hold, dtype=float)
+    path = _ball_path(hold, offset, direction)
     student, sim = labkit.load_arm("moving_obstacle"), labkit.load_arm("moving_obstacle")
-    q0 = reactive.inverse_kinematics(sim, goal)
+    q0 = reactive.inverse_kinematics(sim, hold)
     command = _command(pf.moving_obstacle_controller, "moving_obstacle_controller")
 
     def controller(t, q, qd):
         return command(
             student,
             q,
-            goal.copy(),
+            hold.copy(),
             path.position(t),
             path.velocity(t),
             **WHOLE_GAINS,
-            horizon=0.3,
+            horizon=horizon,
         )
 
     return reactive.simulate(
         sim,
         controller,
-        3.5,
-        goal,
+        3.0,
+        hold,
         q0=q0,
         path=path,
         tolerance=0.05,
         obstacles=["moving_obstacle", "table"],
+        acceleration_limits=reactive.ACCELERATION_LIMITS,
     )
+
+
+VISIBLE_BALL = dict(hold=(0.45, 0.0, 0.45), offset=(0.0, 0.0, 0.0), direction=(0.0, 1.0, 0.0))
+HIDDEN_BALL = dict(hold=(0.5, -0.1, 0.42), offset=(0.0, 0.0, 0.02), direction=(0.0, -1.0, 0.0))
 
 
 @pytest.mark.points(3)
 @pytest.mark.time_limit(40)
 def test_moving_obstacle(pf):
-    """a ball sweeps through the end effector: the arm dodges it and comes back"""
-    run = _moving_run(pf, 0.38)
-    _check_run(run, "a ball passing 7 cm below the end effector at up to 0.37 m/s")
+    """a ball thrown at 2 m/s through the end effector: the arm dodges it in time and comes back"""
+    run = _moving_run(pf, **VISIBLE_BALL)
+    _check_run(
+        run,
+        f"a ball flying through the end effector at 2 m/s (horizon {MOVING_HORIZON} s; "
+        "the arm accelerates within the Franka's limits)",
+    )
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(60)
+def test_moving_obstacle_velocity_matters(pf):
+    """the same ball with horizon = 0 (distance only): the arm comes much closer"""
+    ahead = _moving_run(pf, **VISIBLE_BALL)
+    blind = _moving_run(pf, **VISIBLE_BALL, horizon=0.0)
+    assert blind.min_clearance < ahead.min_clearance - 0.03, (
+        f"with horizon = 0 the field should see the distance only and let the ball come much "
+        f"closer than with horizon = {MOVING_HORIZON} s, but the clearances are "
+        f"{blind.min_clearance * 1000:.0f} mm and {ahead.min_clearance * 1000:.0f} mm: does "
+        "the horizon change the field (predicted_distance for the moving obstacle's pairs)?"
+    )
 
 
 @pytest.mark.points(2)
 @pytest.mark.visibility("hidden")
 @pytest.mark.time_limit(40)
 def test_moving_obstacle_hidden(pf):
-    """the ball sweeps straight through the end effector's position"""
-    run = _moving_run(pf, 0.45)
-    _check_run(run, "a ball passing through the end effector at up to 0.37 m/s")
+    """the ball from the other side, just above another hold position"""
+    run = _moving_run(pf, **HIDDEN_BALL)
+    _check_run(run, "a ball flying from +y past the end effector, 2 cm above it, at 2 m/s")
