@@ -79,6 +79,19 @@ class Recipe:
         )
 
 
+def remember(robot, loader, scene: str, obstacles, actuation: str):
+    """Record on ``robot`` that ``loader(scene, obstacles, actuation)`` made it; return it."""
+    robot._recipe = Recipe(
+        loader.__module__,
+        loader.__name__,
+        scene,
+        tuple(obstacles),
+        actuation,
+        frozenset(vars(robot)),
+    )
+    return robot
+
+
 _views: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 

@@ -70,12 +70,8 @@ def load_arm(
     ``home`` keyframe.
     """
     spec = scene_spec("franka", scene, obstacles=obstacles, actuation=actuation)
-    robot = FrankaArm(spec.compile())
-    # what a compact pickle needs (labkit._robot_pickle): how it was loaded
-    robot._recipe = _robot_pickle.Recipe(
-        __name__, "load_arm", scene, tuple(obstacles), actuation, frozenset(vars(robot))
-    )
-    return robot
+    # a compact pickle needs how it was loaded (labkit._robot_pickle)
+    return _robot_pickle.remember(FrankaArm(spec.compile()), load_arm, scene, obstacles, actuation)
 
 
 class FrankaArm:

@@ -51,11 +51,8 @@ def load_quadruped(
     """
     spec = scene_spec("quadruped", scene, obstacles=obstacles, actuation=actuation)
     robot = Quadruped(spec.compile())
-    # what a compact pickle needs (labkit._robot_pickle): how it was loaded
-    robot._recipe = _robot_pickle.Recipe(
-        __name__, "load_quadruped", scene, tuple(obstacles), actuation, frozenset(vars(robot))
-    )
-    return robot
+    # a compact pickle needs how it was loaded (labkit._robot_pickle)
+    return _robot_pickle.remember(robot, load_quadruped, scene, obstacles, actuation)
 
 
 class Quadruped:
