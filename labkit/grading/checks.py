@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fmt", "returned_array"]
+__all__ = ["Prerequisite", "fmt", "prerequisite", "returned_array"]
 
 
 def _shape_text(shape: tuple[int | None, ...]) -> str:
@@ -54,3 +54,35 @@ def fmt(values, digits: int = 4) -> str:
     return np.array2string(
         array, precision=digits, suppress_small=True, separator=", ", max_line_width=200
     )
+
+
+class Prerequisite:
+    """Grade a test that needs another function of the submission, naming it when it is wrong.
+
+    ``with prerequisite("steer", "test_steer"):`` around the use of a helper
+    function turns any failure inside the block — an assertion of the test or
+    an exception of the submission — into "fix steer first (test_steer
+    fails): …", so a wrong helper costs its dependants with a message that
+    points at the cause instead of at the function under test. Call
+    :meth:`check` on a small case before the real work; use the block only
+    around the helper's own checks, never around the function under test.
+    """
+
+    def __init__(self, function: str, test: str):
+        self.function, self.test = function, test
+
+    def __enter__(self) -> Prerequisite:
+        return self
+
+    def __exit__(self, kind, error, traceback) -> bool:
+        if error is None or not isinstance(error, Exception):
+            return False  # time limits and other interrupts pass through unchanged
+        from labkit.grading.feedback import describe
+
+        detail = describe(error)
+        raise AssertionError(f"fix {self.function} first ({self.test} fails): {detail}") from None
+
+
+def prerequisite(function: str, test: str) -> Prerequisite:
+    """See :class:`Prerequisite`."""
+    return Prerequisite(function, test)

@@ -32,8 +32,9 @@ __all__ = [
     "truncate",
 ]
 
-#: longest feedback kept for one test (characters)
-MAX_FEEDBACK = 2000
+#: longest feedback kept for one test (characters): a guard against a flood only — the
+#: grader's own messages stay under 1,000 characters and are never cut
+MAX_FEEDBACK = 8000
 
 
 class TimeLimitExceeded(GraderInterrupt):

@@ -33,6 +33,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import threading
 import time
 from collections.abc import Collection, Sequence
@@ -123,20 +124,33 @@ class GradeReport:
     def __repr__(self) -> str:
         return f"GradeReport(score={self.score:g}, max_score={self.max_score:g}, tests={len(self.results)})"
 
-    def table(self, width: int = 100) -> str:
-        """A plain-text table: test, points, max, feedback (first line of it)."""
+    def table(self, width: int = 100, full: bool = True) -> str:
+        """A plain-text table (test, points, max, the first line of the feedback) and, with
+        ``full``, every failed test's whole feedback below it, wrapped to ``width``."""
         if not self.results:
             return "no tests were run"
         name_width = max(len(r.test.name) for r in self.results) + 2
         lines = [f"{'test':<{name_width}}{'points':>7}{'max':>5}  feedback"]
+        room = max(20, width - name_width - 14)
         for topic in dict.fromkeys(r.test.topic for r in self.results):
             lines.append(f"[{topic}]")
             for r in (r for r in self.results if r.test.topic == topic):
                 first = (r.feedback.splitlines() or [""])[0] if not r.passed else "ok"
+                if full and len(first) > room:
+                    first = first[: room - 12].rstrip() + " … (below)"
                 lines.append(
-                    f"  {r.test.name:<{name_width - 2}}{r.score:>7g}{r.test.points:>5g}  {truncate(first, width)}"
+                    f"  {r.test.name:<{name_width - 2}}{r.score:>7g}{r.test.points:>5g}  {first}"
                 )
         lines.append(f"{'total':<{name_width}}{self.score:>7g}{self.max_score:>5g}")
+        failed = [r for r in self.results if not r.passed]
+        if full and failed:
+            lines += ["", "What to fix:"]
+            for r in failed:
+                lines.append(f"- {r.test.name} ({r.test.topic}, {r.test.points:g} points):")
+                for paragraph in r.feedback.splitlines() or [""]:
+                    lines += textwrap.wrap(
+                        paragraph, width, initial_indent="    ", subsequent_indent="    "
+                    ) or [""]
         return "\n".join(lines)
 
     def to_gradescope(self) -> dict:

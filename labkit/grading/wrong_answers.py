@@ -1,0 +1,151 @@
+"""Typical wrong answers, and the feedback each must get: one way to build them for every topic.
+
+A wrong answer is a *patch* (see :mod:`labkit.grading.patch`) of
+``solutions/<topic>.py``, kept in ``tests/fixtures/wrong/<topic>/<name>.py``:
+the faulty function(s) only, so it stays in step with the reference. Its module
+docstring says what the mistake is and which graded tests it must fail, with
+a regular expression the feedback of each must match::
+
+    \"\"\"steer returns a (2, 1) column instead of a (2,) point.
+
+    expect:
+        test_steer: must return a \\(2,\\) array
+        test_rrt_finds_valid_paths: fix steer first
+    \"\"\"
+
+Every graded test of the topic that is not listed must pass — a wrong
+function costs its own tests, and where another test must use it, that
+test's feedback names it. :func:`check_answer` grades the submission (all
+tests, hidden ones included) and returns what does not hold, empty when the
+fixture gets exactly the feedback it expects.
+
+From a terminal, to see the table a student would get::
+
+    python -m labkit.grading.wrong_answers planning [NAME ...] [--in-process]
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import re
+import sys
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from labkit.grading.patch import apply_patch
+from labkit.submission import ROOT
+
+__all__ = ["FIXTURES", "WrongAnswer", "build", "check_answer", "load", "main"]
+
+#: where the wrong answers live, relative to the repository root
+FIXTURES = Path("tests") / "fixtures" / "wrong"
+_EXPECT = re.compile(r"^\s*(?P<test>test_\w+)\s*:\s*(?P<pattern>.+?)\s*$")
+
+
+@dataclass(frozen=True)
+class WrongAnswer:
+    """One wrong answer: its patch, what is wrong, and the feedback expected per failing test."""
+
+    topic: str
+    name: str
+    path: Path
+    summary: str
+    expect: dict[str, str]
+
+    @property
+    def label(self) -> str:
+        return f"{self.topic}/{self.name}"
+
+
+def _parse(topic: str, path: Path) -> WrongAnswer:
+    text = path.read_text()
+    doc = ast.get_docstring(ast.parse(text, str(path))) or ""
+    lines = doc.splitlines()
+    summary = lines[0].strip() if lines else ""
+    expect: dict[str, str] = {}
+    inside = False
+    for line in lines[1:]:
+        if line.strip().lower() == "expect:":
+            inside = True
+            continue
+        if inside and line.strip():
+            match = _EXPECT.match(line)
+            if match is None:
+                raise ValueError(
+                    f"{path}: an expect line must read 'test_name: regex', got {line.strip()!r}"
+                )
+            expect[match["test"]] = match["pattern"]
+    if not summary or not expect:
+        raise ValueError(
+            f"{path}: the docstring needs a first line (the mistake) and an 'expect:' block"
+        )
+    return WrongAnswer(topic, path.stem, path, summary, expect)
+
+
+def load(topic: str, root: Path = ROOT) -> list[WrongAnswer]:
+    """The wrong answers of ``topic`` (sorted by name)."""
+    folder = Path(root) / FIXTURES / topic
+    return [_parse(topic, p) for p in sorted(folder.glob("*.py")) if not p.stem.startswith("_")]
+
+
+def build(answer: WrongAnswer, folder: Path, root: Path = ROOT) -> Path:
+    """Write the submission (``<folder>/<topic>.py``) of ``answer``; the folder."""
+    reference = (Path(root) / "solutions" / f"{answer.topic}.py").read_text()
+    folder.mkdir(parents=True, exist_ok=True)
+    patched = apply_patch(reference, answer.path.read_text(), str(answer.path))
+    (folder / f"{answer.topic}.py").write_text(patched)
+    return folder
+
+
+def check_answer(answer: WrongAnswer, report) -> list[str]:
+    """What in ``report`` (a :class:`~labkit.grading.runner.GradeReport`) differs from what
+    ``answer`` expects; empty when every listed test fails with matching feedback and every
+    other test passes."""
+    problems = []
+    seen = {r.test.name.partition("[")[0] for r in report.results}
+    for name in sorted(set(answer.expect) - seen):
+        problems.append(f"{answer.label}: expects {name}, which the topic has no test of")
+    for result in report.results:
+        base = result.test.name.partition("[")[0]
+        pattern = answer.expect.get(base)
+        if pattern is None and not result.passed:
+            problems.append(
+                f"{answer.label}: {result.test.name} should pass but failed: {result.feedback}"
+            )
+        elif pattern is not None and result.passed:
+            problems.append(f"{answer.label}: {result.test.name} should fail but passed")
+        elif pattern is not None and not re.search(pattern, result.feedback, re.S):
+            problems.append(
+                f"{answer.label}: {result.test.name}: feedback does not match {pattern!r}: "
+                f"{result.feedback}"
+            )
+    return problems
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Grade wrong answers and print their tables and what does not hold."""
+    from labkit.grading.runner import grade
+
+    parser = argparse.ArgumentParser(prog="python -m labkit.grading.wrong_answers")
+    parser.add_argument("topic")
+    parser.add_argument("names", nargs="*", help="wrong answers to grade (default: all)")
+    parser.add_argument("--in-process", action="store_true", help="grade with LABKIT_ISOLATION=0")
+    args = parser.parse_args(argv)
+    answers = [a for a in load(args.topic) if not args.names or a.name in args.names]
+    failures = 0
+    for answer in answers:
+        with tempfile.TemporaryDirectory(prefix=f"labkit-wrong-{answer.name}-") as tmp:
+            report = grade(build(answer, Path(tmp)), [answer.topic], isolate=not args.in_process)
+        problems = check_answer(answer, report)
+        failures += bool(problems)
+        print(f"== {answer.label}: {answer.summary}")
+        print(report.table(full=True))
+        print("\n".join(problems) if problems else "as expected")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
