@@ -242,14 +242,18 @@ def test_a_fault_costs_only_its_function(fault, tmp_path):
 
 def test_a_loop_at_import_costs_one_time_limit(tmp_path):
     (tmp_path / "warmup.py").write_text("import numpy as np\n\nwhile True:\n    pass\n")
-    report = grade(tmp_path, time_scale=LOOP_TIME_SCALE)
-    first, *others = report.results
-    assert re.fullmatch(r"time limit of \d+ s exceeded — an infinite loop\?", first.feedback)
-    for r in others:
-        assert r.feedback.startswith("importing warmup.py did not finish: time limit of"), (
-            r.feedback
-        )
-    assert report.score == 0
+    for processes in (1, 2):  # one time limit per grading process, the rest fail fast
+        report = grade(tmp_path, time_scale=LOOP_TIME_SCALE, processes=processes)
+        timed_out = [r for r in report.results if r.feedback.startswith("time limit of")]
+        assert len(timed_out) == processes, [r.feedback for r in report.results]
+        for r in timed_out:
+            assert re.fullmatch(r"time limit of \d+ s exceeded — an infinite loop\?", r.feedback)
+        for r in report.results:
+            if r not in timed_out:
+                assert r.feedback.startswith(
+                    "importing warmup.py did not finish: time limit of"
+                ), r.feedback
+        assert report.score == 0
 
 
 def test_watchdog_kills_what_the_time_limit_cannot_stop(tmp_path, monkeypatch):

@@ -108,6 +108,7 @@ def grade_all(
                     time_scale=time_scale,
                     root=root,
                     memory_limit_mb=memory_limit_mb,
+                    processes=max(1, (os.cpu_count() or 1) // max(1, jobs)),
                 )
         except (SubmissionArchiveError, ValueError, OSError) as error:
             return StudentGrade(student, None, str(error))

@@ -14,8 +14,14 @@ memory, flooding its output — can touch how the grader scores.
   and from then on only as their state (``labkit._robot_pickle``), so a call
   with an arm costs well under a millisecond.
 - **Results** come back in the safe encoding of :mod:`labkit.grading.wire`
-  (plain values and numeric arrays, never pickle). Side effects on arguments
-  do not come back: the grader checks returned values only.
+  (plain values and numeric arrays, never pickle). So do side effects on the
+  arguments: the new contents of array arguments changed in place and the new
+  state of robot arguments are applied to the grader's own objects, so a test
+  gives the same verdict isolated and in-process. (Changes inside lists,
+  dicts or other objects passed in do not come back.)
+- **Random numbers**: before each test the worker's global generators
+  (numpy's legacy one, ``random``) are seeded from the test's name, as the
+  plugin does in-process, so the same submission always gets the same score.
 - **Exceptions** come back as their type name, message and line in the
   submission, and are raised again as a :class:`~labkit.grading.feedback.StudentException`.
 - **Limits**: the worker has a memory limit (``RLIMIT_AS``, default
@@ -593,7 +599,15 @@ class Session:
         self.worker: _Worker | None = None
         self.proxies: dict[str, ProxyModule] = {}
         self.failed: dict[str, str] = {}  # topic → why it cannot be loaded (fails fast)
+        #: the running test's seed, sent to the worker before its next request
+        self._seed: int | None = None
+        self._seed_sent = False
         atexit.register(self.close)
+
+    def seed(self, value: int) -> None:
+        """Seed the worker's global random generators with ``value`` before its next call
+        (and again for a worker started later in the same test)."""
+        self._seed, self._seed_sent = int(value), False
 
     @property
     def memory_text(self) -> str:
@@ -613,6 +627,7 @@ class Session:
             self.staging = _Staging.create(self.root, self.folder)
         displays = {p.stem: self.display(p.stem) for p in self.staging.submission.glob("*.py")}
         self.worker = _Worker(self.staging, displays, self.memory)
+        self._seed_sent = False
         for proxy in self.proxies.values():
             proxy._loaded = False
 
@@ -676,6 +691,9 @@ class Session:
                     worker.robots.pop(token, None)
                     worker.states.pop(token, None)
                 worker.send(pickle.dumps(("forget", tokens)))
+            if self._seed is not None and not self._seed_sent:
+                worker.send(pickle.dumps(("seed", self._seed)))
+                self._seed_sent = True
             worker.send(payload)
             while True:
                 try:
@@ -743,7 +761,45 @@ class Session:
         proxy._install(header["functions"], values if isinstance(values, dict) else {})
 
     def call(self, topic: str, name: str, args: tuple, kwargs: dict):
-        return self._answer(self.request(("call", topic, name, args, kwargs)), name)
+        reply = self.request(("call", topic, name, args, kwargs))
+        self._apply_effects(reply, args, kwargs)
+        return self._answer(reply, name)
+
+    def _apply_effects(self, reply: tuple[dict, list[bytes]], args: tuple, kwargs: dict) -> None:
+        """Do to the grader's arguments what the call did to the worker's copies: new
+        contents of the arrays it changed in place, new states of the robots it changed."""
+        header, blobs = reply
+        if "effects" not in header:
+            return
+        effects = wire.decode_value(header["effects"], blobs)
+        if not isinstance(effects, list):
+            raise wire.WireError("malformed argument effects")
+        for entry in effects:
+            if not isinstance(entry, list) or len(entry) < 3:
+                raise wire.WireError("malformed argument effects")
+            slot, kind = entry[0], entry[1]
+            if type(slot) is int and 0 <= slot < len(args):
+                target = args[slot]
+            elif isinstance(slot, str) and slot in kwargs:
+                target = kwargs[slot]
+            else:
+                raise wire.WireError("an argument effect on an argument that was not passed")
+            if kind == "array" and type(target) is np.ndarray and target.flags.writeable:
+                new = np.asarray(entry[2])
+                if new.shape == target.shape and new.dtype.kind in "biufc":
+                    target[...] = new
+            elif kind == "robot" and _robot_pickle.is_robot(target) and len(entry) == 5:
+                state = {
+                    "vector": np.array(entry[2], dtype=float),
+                    "time": float(entry[3]),
+                    "timestep": float(entry[4]),
+                }
+                try:
+                    _robot_pickle.apply_state(target, state)
+                except ValueError:
+                    raise wire.WireError("a robot state that does not fit the robot") from None
+                if self.worker is not None:  # the worker's copy holds this state already
+                    self.worker.states[_token(target)] = state
 
     def object_call(self, handle: RemoteObject, method: str | None, args: tuple, kwargs: dict):
         """Call ``handle`` (or its ``method``) in the worker."""

@@ -10,6 +10,10 @@ Markers (on a graded test, i.e. one with ``points`` or one in a ``graded/`` fold
   ``setitimer`` so that an endless Python loop fails that test alone. Scaled by
   ``--labkit-time-scale`` (or ``LABKIT_TIME_SCALE``).
 
+Before each graded test the global random generators (numpy's legacy one and
+``random``) are seeded from the test's name, here and in the student worker, so
+that a submission that draws from them still gets the same score every run.
+
 Feedback is written for students (see :mod:`labkit.grading.feedback`). With
 ``--labkit-results PATH`` (or ``fd:N``, an inherited pipe) every graded test is
 streamed as JSON lines (see :mod:`labkit.grading.stream`); a table of points
@@ -28,9 +32,12 @@ pytest-timeout's ``signal`` method, which uses the same signal.
 from __future__ import annotations
 
 import os
+import random
 import signal
+import sys
 import threading
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,7 +47,7 @@ from labkit import submission
 from labkit.grading.feedback import FixtureTimeLimitExceeded, TimeLimitExceeded, describe, truncate
 from labkit.grading.stream import EventWriter
 
-__all__ = ["DEFAULT_TIME_LIMIT", "VISIBILITIES", "GradedInfo", "graded_info"]
+__all__ = ["DEFAULT_TIME_LIMIT", "VISIBILITIES", "GradedInfo", "graded_info", "seed_for"]
 
 DEFAULT_TIME_LIMIT = 60.0
 VISIBILITIES = ("visible", "hidden", "after_due_date", "after_published")
@@ -263,6 +270,10 @@ class _Grading:
             return (yield)
         now = time.monotonic()
         item.stash[_OUTCOME] = _Outcome(start=now, deadline=now + info.time_limit)
+        seed = seed_for(item.name)
+        _seed_globals(seed)  # code run in this process (in-process grading, the tests' own)
+        if self.session is not None:
+            self.session.seed(seed)  # the student worker's globals, before its next call
         mark = self.session.mark() if self.session is not None else None
         if self.writer is not None:
             self.writer.write("start", nodeid=item.nodeid)
@@ -377,6 +388,18 @@ class _Grading:
             signal.signal(signal.SIGALRM, self._previous)
         if self.writer is not None:
             self.writer.close()
+
+
+def seed_for(name: str) -> int:
+    """The seed of the global random generators for the graded test ``name`` (stable)."""
+    return zlib.crc32(name.encode()) & 0x7FFFFFFF
+
+
+def _seed_globals(seed: int) -> None:
+    np = sys.modules.get("numpy")
+    if np is not None:
+        np.random.seed(seed)
+    random.seed(seed)
 
 
 def _feedback(excinfo: pytest.ExceptionInfo) -> str:

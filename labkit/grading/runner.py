@@ -50,6 +50,7 @@ __all__ = [
     "GradingError",
     "TestResult",
     "collect",
+    "default_processes",
     "grade",
     "graded_topics",
     "submission_topics",
@@ -479,6 +480,33 @@ def _run(
     return results, "\n".join(logs)[-_LOG_TAIL:]
 
 
+def _groups(tests: list[CollectedTest], count: int) -> list[list[CollectedTest]]:
+    """``tests`` dealt into at most ``count`` groups of about equal time limits (longest
+    first, each to the group with the least so far), each group in collection order."""
+    count = max(1, min(count, len(tests)))
+    loads, groups = [0.0] * count, [[] for _ in range(count)]
+    for test in sorted(tests, key=lambda t: -t.time_limit):
+        index = loads.index(min(loads))
+        loads[index] += test.time_limit
+        groups[index].append(test)
+    order = {t.nodeid: i for i, t in enumerate(tests)}
+    return [sorted(g, key=lambda t: order[t.nodeid]) for g in groups if g]
+
+
+def default_processes() -> int:
+    """How many pytest processes grade one submission at once: ``$LABKIT_GRADING_PROCESSES``,
+    else one per core, at most two (a laptop's check uses both cores)."""
+    value = os.environ.get("LABKIT_GRADING_PROCESSES", "").strip()
+    if value:
+        try:
+            return max(1, int(value))
+        except ValueError:
+            raise ValueError(
+                f"LABKIT_GRADING_PROCESSES must be a whole number, got {value!r}"
+            ) from None
+    return max(1, min(2, os.cpu_count() or 1))
+
+
 def grade(
     submission: str | os.PathLike | None = None,
     topics: Sequence[str] | None = None,
@@ -488,6 +516,7 @@ def grade(
     root: str | os.PathLike = ROOT,
     memory_limit_mb: float | None = None,
     isolate: bool | None = None,
+    processes: int | None = None,
 ) -> GradeReport:
     """Grade ``submission`` on the graded tests of ``topics``.
 
@@ -505,6 +534,9 @@ def grade(
         isolate: run the submission in a student worker (default: yes, unless
             ``LABKIT_ISOLATION=0``); without it the submission is imported by
             the pytest process, as before issue 5.
+        processes: how many pytest processes (each with its own worker) share the tests
+            (default :func:`default_processes`); every test is seeded by its name, so the
+            split never changes a verdict.
     """
     started = time.monotonic()
     root = Path(root).resolve()
@@ -522,9 +554,29 @@ def grade(
             raise ValueError(f"the submission {value} holds none of the graded files ({expected})")
     tests = collect(list(topics), root, time_scale)
     selected = [t for t in tests if visibility is None or t.visibility in visibility]
-    results, log = (
-        _run(selected, value, root, time_scale, isolate, memory_limit_mb) if selected else ({}, "")
-    )
+    groups = _groups(selected, processes or default_processes())
+    outcomes: list[tuple[dict[str, TestResult], str]] = [({}, "")] * len(groups)
+    errors: list[BaseException] = []
+
+    def run_group(index: int) -> None:
+        try:
+            outcomes[index] = _run(
+                groups[index], value, root, time_scale, isolate, memory_limit_mb
+            )
+        except BaseException as error:  # raised again below, in the caller's thread
+            errors.append(error)
+
+    threads = [threading.Thread(target=run_group, args=(i,)) for i in range(1, len(groups))]
+    for thread in threads:
+        thread.start()
+    if groups:
+        run_group(0)
+    for thread in threads:
+        thread.join()
+    if errors:
+        raise errors[0]
+    results = {k: v for found, _ in outcomes for k, v in found.items()}
+    log = "\n".join(text for _, text in outcomes if text)[-_LOG_TAIL:]
     return GradeReport(
         submission=value,
         results=[results[t.nodeid] for t in selected],

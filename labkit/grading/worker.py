@@ -19,6 +19,10 @@ It answers requests (pickled, from the grader) one at a time:
   name)`` use a handle's object; while a call runs, the
   worker may send ``callback`` requests for functions the grader passed in,
   which the grader answers with ``("return", value)`` or ``("raise", type, message)``.
+  An answer to a call also carries its ``effects``: the arrays and robots among the
+  arguments that the call changed, so that side effects reach the grader as in-process;
+- ``("seed", n)`` seeds numpy's legacy global generator and ``random`` (sent before each
+  test, no answer), so that code using them gets the same numbers every run.
 
 Robots (:class:`~labkit.FrankaArm`, :class:`~labkit.Quadruped`) arrive as a
 cache token plus their state; the worker keeps one copy per token.
@@ -245,19 +249,35 @@ class _Worker:
         self.send_value("loaded", values, functions=functions)
 
     def call(self, topic: str, name: str, args: tuple, kwargs: dict) -> None:
-        self.invoke(lambda: getattr(self.module(topic), name), args, kwargs)
+        self.invoke(lambda: getattr(self.module(topic), name), args, kwargs, effects=True)
 
-    def invoke(self, target, args: tuple, kwargs: dict) -> None:
-        """Call ``target()(*args, **kwargs)`` and send the result (or what it raised)."""
+    def invoke(self, target, args: tuple, kwargs: dict, effects: bool = False) -> None:
+        """Call ``target()(*args, **kwargs)`` and send the result (or what it raised).
+
+        With ``effects``, what the call did to its arguments comes back with the answer:
+        the new contents of every array argument it changed in place and the state of every
+        robot it changed, so that the grader's copies end up as they would in-process.
+        """
+        before = _snapshot(args, kwargs) if effects else None
         try:
             value = target()(*args, **kwargs)
         except BaseException as error:  # noqa: BLE001 - every student error is reported
-            self.send("error", **self.error_fields(error))
+            self.reply("error", before, args, kwargs, **self.error_fields(error))
             return
         try:
-            self.send_value("result", value)
+            self.reply("result", before, args, kwargs, value=(value,))
         except EncodeError as error:
-            self.send("bad_return", message=str(error))
+            self.reply("bad_return", before, args, kwargs, message=str(error))
+
+    def reply(self, kind: str, before, args, kwargs, value: tuple = (), **fields) -> None:
+        """Send an answer: ``value`` (a 1-tuple) encoded safely, and the argument effects."""
+        blobs: list[bytes] = []
+        if value:
+            fields["value"] = encode_value(value[0], blobs, hook=self.handle_of)
+        changed = _effects(before, args, kwargs) if before is not None else []
+        if changed:
+            fields["effects"] = encode_value(changed, blobs)
+        write_message(self.replies, {"kind": kind, **fields}, blobs)
 
     def error_fields(self, error: BaseException) -> dict:
         from labkit.submission import submission_file
@@ -337,12 +357,63 @@ class _Worker:
                 self.send_value("result", value)
             except EncodeError as error:
                 self.send("bad_return", message=str(error))
+        elif request[0] == "seed":  # the global random state, seeded per test (no answer)
+            import random
+
+            import numpy as np
+
+            np.random.seed(request[1])  # noqa: NPY002 - the legacy generator is what is seeded
+            random.seed(request[1])
         elif request[0] == "forget":  # robots the grader no longer has
             for token in request[1]:
                 self.robots.pop(token, None)
                 self.states.pop(token, None)
         elif request[0] == "exit":
             sys.exit(0)
+
+
+def _slots(args: tuple, kwargs: dict):
+    yield from enumerate(args)
+    yield from kwargs.items()
+
+
+def _snapshot(args: tuple, kwargs: dict) -> dict:
+    """Copies of the array arguments and the states of the robot arguments, by slot."""
+    import numpy as np
+
+    from labkit import _robot_pickle
+
+    saved = {}
+    for slot, value in _slots(args, kwargs):
+        if type(value) is np.ndarray and value.dtype.kind in "biufc":
+            saved[slot] = value.copy()
+        elif _robot_pickle.is_robot(value):
+            saved[slot] = _robot_pickle.state(value)
+    return saved
+
+
+def _effects(before: dict, args: tuple, kwargs: dict) -> list:
+    """``[[slot, "array", new contents] | [slot, "robot", vector, time, timestep], ...]`` for
+    the arguments the call changed (a slot is a position or a keyword)."""
+    import numpy as np
+
+    from labkit import _robot_pickle
+
+    changed = []
+    for slot, value in _slots(args, kwargs):
+        old = before.get(slot)
+        if old is None:
+            continue
+        if type(value) is np.ndarray:
+            if value.shape == old.shape and value.dtype == old.dtype and not np.array_equal(
+                value, old, equal_nan=value.dtype.kind in "fc"
+            ):
+                changed.append([slot, "array", value])
+        elif isinstance(old, dict):
+            now = _robot_pickle.state(value)
+            if not _robot_pickle.same_state(now, old):
+                changed.append([slot, "robot", now["vector"], now["time"], now["timestep"]])
+    return changed
 
 
 def _parameters(function) -> list[list] | None:
