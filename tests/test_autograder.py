@@ -1,8 +1,9 @@
 """Grading at scale: the Gradescope bundle run against a fake /autograder, and grade-all.
 
-The bundle is built, unzipped and its ``run_autograder`` run with
-``LABKIT_AUTOGRADER_ROOT`` pointing at a temporary folder (no pip install: the
-test machine has the dependencies). Submissions are made from the fixture
+The bundle is built and laid out as Gradescope lays it out, with
+``LABKIT_AUTOGRADER_ROOT`` standing for ``/autograder``: unzipped into
+``ROOT/source``, its ``setup.sh`` run as written (a virtual environment and a
+real pip install), ``run_autograder`` copied to ``ROOT/`` and run. Submissions are made from the fixture
 patches of ``tests/fixtures/submissions/`` (see ``tests/test_grading.py``).
 """
 
@@ -11,9 +12,9 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import stat
 import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -37,30 +38,51 @@ def _fixture_source(name: str) -> str:
 
 
 def test_the_gradescope_bundle_grades_a_submission(tmp_path):
+    """Gradescope's layout end to end: the zip unpacked into ROOT/source, setup.sh run as
+    written (a real virtual environment and pip install), run_autograder copied to ROOT/."""
+    root = tmp_path / "autograder"
     bundle = build_autograder(tmp_path / "autograder.zip", ["warmup"])
     with zipfile.ZipFile(bundle) as archive:
         names = archive.namelist()
         modes = {i.filename: i.external_attr >> 16 for i in archive.infolist()}
-        archive.extractall(tmp_path / "bundle")
-    assert {"setup.sh", "run_autograder", "source/tests/graded/test_warmup.py"} <= set(names)
+        archive.extractall(root / "source")
+    for name, mode in modes.items():  # as unzip does: the modes the zip records
+        if mode:
+            (root / "source" / name).chmod(mode)
+    assert {"setup.sh", "run_autograder", "pyproject.toml", "tests/graded/test_warmup.py"} <= set(
+        names
+    )
     assert modes["run_autograder"] & stat.S_IXUSR and modes["setup.sh"] & stat.S_IXUSR
-    assert not any(n.startswith("source/solutions") or "/fixtures/" in n for n in names)
-    graded = (tmp_path / "bundle" / "source" / "tests" / "graded" / "test_warmup.py").read_text()
+    assert not any(n.startswith("solutions") or "/fixtures/" in n for n in names)
+    graded = (root / "source" / "tests" / "graded" / "test_warmup.py").read_text()
     hidden = [t for t in collect(["warmup"]) if t.visibility == "hidden"]
     assert hidden and all(f"def {t.name}(" in graded for t in hidden)  # hidden tests are graded
-    assert not release.find_leaks(tmp_path / "bundle", release.solution_secrets())
-    for path in (tmp_path / "bundle").glob("*"):
-        path.chmod(0o755)
+    assert not release.find_leaks(root / "source", release.solution_secrets())
 
-    root = tmp_path / "autograder"
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("LABKIT_SUBMISSION", "PYTHONPATH", "VIRTUAL_ENV")
+        and not k.startswith("PYTEST")
+    }
+    env.update(LABKIT_AUTOGRADER_ROOT=str(root), LABKIT_WORKER_USER="")
+    setup = subprocess.run(  # as Gradescope runs it: bash, from anywhere, once
+        ["bash", str(root / "source" / "setup.sh")],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=1200,
+        check=False,
+    )
+    assert setup.returncode == 0, setup.stdout[-3000:] + setup.stderr[-3000:]
+    shutil.copy2(root / "source" / "run_autograder", root / "run_autograder")
+
     (root / "submission" / "lab" / "exercises").mkdir(parents=True)
     (root / "submission" / "lab" / "exercises" / "warmup.py").write_text(_fixture_source("nan"))
-    env = {k: v for k, v in os.environ.items() if k not in ("LABKIT_SUBMISSION", "PYTHONPATH")}
-    env.update(
-        LABKIT_AUTOGRADER_ROOT=str(root), LABKIT_PYTHON=sys.executable, LABKIT_WORKER_USER=""
-    )
     result = subprocess.run(
-        ["bash", str(tmp_path / "bundle" / "run_autograder")],
+        [str(root / "run_autograder")],
+        cwd=tmp_path,
         env=env,
         capture_output=True,
         text=True,

@@ -238,3 +238,121 @@ def test_release_refuses_to_overwrite_other_folders(tmp_path):
     with pytest.raises(ReleaseError, match="refusing"):
         release.write_bundle(ROOT)
     assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+PLANTED = '''\
+"""Graded tests with data that only the hidden ones use."""
+
+import numpy as np
+import pytest
+
+from labkit.models import Box, Sphere
+from labkit.planning import Path
+
+SHARED = 3
+
+# a ball near the elbow that only the hidden test knows about
+HIDDEN_BALL = Sphere((0.4, 0.1, 0.5), 0.05)
+HIDDEN_SCENE = [HIDDEN_BALL, Box((1, 1, 1), (0.1, 0.1, 0.1))]
+
+
+def _hidden_helper():
+    return HIDDEN_SCENE
+
+
+@pytest.fixture
+def hidden_fixture():
+    return _hidden_helper()
+
+
+@pytest.mark.points(1)
+@pytest.mark.parametrize("seed", [0, pytest.param(7013, marks=pytest.mark.visibility("hidden")), 1])
+def test_visible(seed):
+    """visible"""
+    assert Path is not None and SHARED == 3 and np.pi
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+def test_hidden(hidden_fixture):
+    """hidden"""
+    assert hidden_fixture and Sphere
+'''
+
+
+def test_what_only_hidden_tests_use_is_stripped_with_them():
+    text, removed = strip_hidden_tests(PLANTED)
+    compile(text, "planted", "exec")
+    for name in ("HIDDEN_BALL", "HIDDEN_SCENE", "_hidden_helper", "hidden_fixture", "Sphere"):
+        assert name not in text, name
+        assert name in removed
+    assert "Box" not in text and "7013" not in text and "near the elbow" not in text
+    for name in ("SHARED = 3", "import numpy as np", "from labkit.planning import Path"):
+        assert name in text  # what the visible test uses stays
+    assert "[0, 1]" in text
+
+
+def test_bundle_ships_no_name_that_only_hidden_tests_use(bundle):
+    out, _ = bundle
+    for path in sorted((ROOT / "tests" / "graded").glob("test_*.py")):
+        _, removed = strip_hidden_tests(path.read_text())
+        shipped = (out / "tests" / "graded" / path.name).read_text()
+        tree = ast.parse(shipped)
+        names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+        names |= {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef | ast.ClassDef)}
+        assert not names & set(removed), (path.name, sorted(names & set(removed)))
+
+
+def test_bundle_readme_is_for_students(bundle):
+    out, _ = bundle
+    readme = (out / "README.md").read_text()
+    assert "labkit check warmup" in readme and "pip install -e ." in readme
+    assert "Hidden tests" in readme
+    for word in ("solutions/", "Instructors", "labkit release", "autograder.zip"):
+        assert word not in readme, word
+    for notebook in sorted((out / "notebooks").glob("*.ipynb")):
+        assert f"`{notebook.name}`" in readme
+
+
+def test_bundle_cites_only_what_it_holds(bundle):
+    """README and notebooks point at no folder the release does not have."""
+    out, _ = bundle
+    texts = {"README.md": (out / "README.md").read_text()}
+    for notebook in sorted((out / "notebooks").glob("*.ipynb")):
+        cells = json.loads(notebook.read_text())["cells"]
+        texts[notebook.name] = "\n".join("".join(c["source"]) for c in cells)
+    for name, text in texts.items():
+        for folder in ("benchmarks/", "docs/", "solutions/", "shared/", "tests/fixtures"):
+            assert folder not in text, f"{name} cites {folder}, which the release does not hold"
+
+
+def _mini_repository(folder):
+    """The part of a repository that `labkit release --check` reads."""
+    import shutil
+
+    for name in ("solutions", "exercises"):
+        shutil.copytree(ROOT / name, folder / name, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy2(ROOT / "pyproject.toml", folder / "pyproject.toml")
+    (folder / "labkit").mkdir()
+    (folder / "labkit" / "__init__.py").write_text("")
+    return folder
+
+
+def test_release_acts_on_the_repository_it_is_run_in(tmp_path):
+    clone = _mini_repository(tmp_path / "clone")
+    solution = clone / "solutions" / "warmup.py"
+    solution.write_text(solution.read_text() + "\n\nEXTRA = 1\n")  # its exercises are stale now
+    command = [
+        sys.executable,
+        "-c",
+        "from labkit.grading.cli import main; raise SystemExit(main())",
+    ]
+    inside = subprocess.run(
+        [*command, "release", "--check"], cwd=clone / "exercises", capture_output=True, text=True
+    )
+    assert inside.returncode == 1, inside.stdout + inside.stderr
+    assert f"repository: {clone}" in inside.stdout and "out of date (warmup.py)" in inside.stdout
+    outside = subprocess.run(
+        [*command, "release", "--check"], cwd=tmp_path, capture_output=True, text=True
+    )
+    assert outside.returncode == 2 and "instructors' repository" in outside.stderr

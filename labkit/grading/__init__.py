@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 from labkit.grading.runner import GradeReport, GradingError, grade
 from labkit.submission import ROOT
@@ -23,12 +24,13 @@ from labkit.submission import ROOT
 __all__ = ["GradeReport", "GradingError", "check", "check_summary", "grade"]
 
 
-def check_summary(report: GradeReport, topic: str) -> str:
-    """The table of a student check and a line about the tests it did not run."""
+def check_summary(report: GradeReport, topic: str, root: Path = ROOT) -> str:
+    """The table of a student check (each failed test's whole feedback below it) and a
+    line about the tests it did not run."""
     lines = [report.table()]
     count = len(report.not_run)
     points = sum(t.points for t in report.not_run)
-    stamp = ROOT / "RELEASE.json"
+    stamp = Path(root) / "RELEASE.json"
     if stamp.is_file():
         try:
             entry = json.loads(stamp.read_text()).get("not_in_bundle", {}).get(topic, {})

@@ -1,25 +1,30 @@
-"""The Gradescope autograder bundle, and what runs inside it.
+"""The Gradescope autograder bundle, in Gradescope's own layout, and what runs inside it.
 
-``labkit autograder --out autograder.zip`` writes a zip with, at its root:
+``labkit autograder --out autograder.zip`` writes a zip that Gradescope unzips
+into ``/autograder/source``. At its root:
 
-- ``setup.sh`` — run once by Gradescope when it builds the image: installs the
-  project's dependencies (and pytest) from ``source/``;
-- ``run_autograder`` — run for every submission: grades
-  ``/autograder/submission`` (files at its top, in ``exercises/`` or in any
-  sub-folder) and writes ``/autograder/results/results.json``;
-- ``source/`` — ``labkit/``, ``models/``, ``exercises/`` (the stubs: the
+- ``setup.sh`` — Gradescope runs ``/autograder/source/setup.sh`` once when it
+  builds the image: it makes a virtual environment ``/autograder/labkit-venv``
+  (images whose Python is externally managed refuse system-wide pip) and
+  installs the project into it from ``/autograder/source``;
+- ``run_autograder`` — Gradescope copies it to ``/autograder/run_autograder``
+  and runs it for every submission: it grades ``/autograder/submission``
+  (files at its top, in ``exercises/`` or in any sub-folder) and writes
+  ``/autograder/results/results.json``;
+- the project: ``labkit/``, ``models/``, ``exercises/`` (the stubs: the
   interface), every graded test (hidden ones included), ``conftest.py``,
-  ``pyproject.toml``, ``README.md`` and ``autograder.json`` (the topics). Never
-  ``solutions/``.
+  ``pyproject.toml``, ``README.md`` and ``autograder.json`` (the topics).
+  Never ``solutions/``.
 
-``run_autograder`` calls ``python3 -m labkit.grading.autograder run ROOT``
-with ``ROOT`` = ``$LABKIT_AUTOGRADER_ROOT`` or ``/autograder``, so the bundle
-can be tried on any machine against a fake root. As root (Gradescope), the
-student worker runs as user ``nobody``.
+Both scripts read ``$LABKIT_AUTOGRADER_ROOT`` (default ``/autograder``) for
+every path, so the bundle can be tried on any machine against a fake root,
+laid out as Gradescope lays it out. As root (Gradescope), the student worker
+runs as user ``nobody``.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import shutil
 import sys
@@ -35,27 +40,36 @@ from labkit.submission import ROOT
 __all__ = ["build_autograder", "main", "run", "validate_results"]
 
 CONFIG = "autograder.json"
+#: the virtual environment setup.sh makes, relative to the autograder root
+VENV = "labkit-venv"
 
 SETUP_SH = """\
 #!/usr/bin/env bash
-# Gradescope runs this once when it builds the autograder image.
+# Gradescope runs this once, as /autograder/source/setup.sh, when it builds the image.
 set -euo pipefail
-cd /autograder/source
-if ! command -v python3 >/dev/null || ! python3 -m pip --version >/dev/null 2>&1; then
-    apt-get update && apt-get install -y python3 python3-pip
+ROOT="${LABKIT_AUTOGRADER_ROOT:-/autograder}"
+SOURCE="$ROOT/source"
+if ! command -v python3 >/dev/null || ! python3 -m venv --help >/dev/null 2>&1; then
+    apt-get update && apt-get install -y python3 python3-venv python3-pip
 fi
-python3 -m pip install --no-cache-dir --upgrade pip || true
-python3 -m pip install --no-cache-dir . "pytest>=8"
-python3 -c "import labkit, mujoco, pytest"
+# MuJoCo needs an OpenGL library to import its renderer; install EGL only where it is missing.
+if command -v apt-get >/dev/null && ! ldconfig -p | grep -q 'libEGL.so.1'; then
+    apt-get update && apt-get install -y libegl1 libgl1-mesa-dri
+fi
+# A virtual environment: images whose Python is externally managed refuse system-wide pip.
+python3 -m venv "$ROOT/labkit-venv"
+"$ROOT/labkit-venv/bin/python" -m pip install --no-cache-dir --upgrade pip || true
+"$ROOT/labkit-venv/bin/python" -m pip install --no-cache-dir "$SOURCE"
+cd "$SOURCE" && "$ROOT/labkit-venv/bin/python" -c "import labkit, mujoco, pytest"
 """
 
 RUN_AUTOGRADER = """\
 #!/usr/bin/env bash
-# Gradescope runs this for every submission; results go to $ROOT/results/results.json.
+# Gradescope copies this to /autograder/run_autograder and runs it for every submission.
 ROOT="${LABKIT_AUTOGRADER_ROOT:-/autograder}"
-cd "$(dirname "$0")/source" 2>/dev/null || cd /autograder/source
+cd "$ROOT/source" || exit 1
 export LABKIT_WORKER_USER="${LABKIT_WORKER_USER:-nobody}"
-exec "${LABKIT_PYTHON:-python3}" -m labkit.grading.autograder run "$ROOT"
+exec "$ROOT/labkit-venv/bin/python" -m labkit.grading.autograder run "$ROOT" --source "$ROOT/source"
 """
 
 _SOURCE_ITEMS = ("labkit", "models", "exercises", "conftest.py", "pyproject.toml", "README.md")
@@ -63,19 +77,19 @@ _IGNORED = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", ".pytest
 
 
 def _stage(target: Path, root: Path, topics: Sequence[str]) -> None:
-    source = target / "source"
-    source.mkdir(parents=True)
+    """Lay out the bundle in ``target``: the zip's root, which becomes ``/autograder/source``."""
+    target.mkdir(parents=True, exist_ok=True)
     for item in _SOURCE_ITEMS:
         path = root / item
         if path.is_dir():
-            shutil.copytree(path, source / item, ignore=_IGNORED)
+            shutil.copytree(path, target / item, ignore=_IGNORED)
         elif path.is_file():
-            shutil.copy2(path, source / item)
-    graded = source / "tests" / "graded"
+            shutil.copy2(path, target / item)
+    graded = target / "tests" / "graded"
     graded.mkdir(parents=True)
     for topic in topics:
         shutil.copy2(root / "tests" / "graded" / f"test_{topic}.py", graded)
-    (source / CONFIG).write_text(json.dumps({"format": 1, "topics": list(topics)}, indent=2) + "\n")
+    (target / CONFIG).write_text(json.dumps({"format": 1, "topics": list(topics)}, indent=2) + "\n")
     (target / "setup.sh").write_text(SETUP_SH)
     (target / "run_autograder").write_text(RUN_AUTOGRADER)
 
@@ -164,7 +178,11 @@ def validate_results(data) -> list[str]:
 
 # ---------------------------------------------------------------------- run
 def run(autograder_root: str | Path, source: Path | None = None) -> dict:
-    """Grade ``ROOT/submission`` and write ``ROOT/results/results.json``; the results."""
+    """Grade ``ROOT/submission`` and write ``ROOT/results/results.json``; the results.
+
+    ``source`` is the bundle (``ROOT/source`` on Gradescope; by default the folder of the
+    imported ``labkit``): its ``autograder.json`` names the topics and its tests are run.
+    """
     from labkit.grading.archive import open_submission
     from labkit.grading.runner import grade
 
@@ -191,12 +209,16 @@ def run(autograder_root: str | Path, source: Path | None = None) -> dict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m labkit.grading.autograder run [ROOT]`` (what ``run_autograder`` calls)."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    if not args or args[0] != "run" or len(args) > 2:
-        print("usage: python -m labkit.grading.autograder run [AUTOGRADER_ROOT]", file=sys.stderr)
-        return 2
-    results = run(args[1] if len(args) == 2 else "/autograder")
+    """``python -m labkit.grading.autograder run [ROOT] [--source DIR]`` (``run_autograder``)."""
+    parser = argparse.ArgumentParser(prog="python -m labkit.grading.autograder")
+    parser.add_argument("command", choices=["run"])
+    parser.add_argument("root", nargs="?", default="/autograder", help="the autograder root")
+    parser.add_argument("--source", default=None, help="the unzipped bundle (default: ROOT/source)")
+    args = parser.parse_args(argv)
+    source = Path(args.source) if args.source else Path(args.root) / "source"
+    if not (source / CONFIG).is_file():
+        source = ROOT  # an autograder run from a checkout (the tests), not from a bundle
+    results = run(args.root, source)
     print(results.get("output", ""))
     return 0
 

@@ -24,17 +24,50 @@ from pathlib import Path
 
 from labkit.grading.release import ReleaseError
 from labkit.grading.runner import GradingError
+from labkit.submission import ROOT
 
-__all__ = ["main"]
+__all__ = ["find_root", "main"]
+
+
+def find_root(start: Path | None = None) -> Path | None:
+    """The lab's folder that holds ``start`` (default: the working directory): the nearest
+    folder, ``start`` or above, with ``labkit/__init__.py`` and ``pyproject.toml``; None
+    outside one."""
+    start = (start or Path.cwd()).resolve()
+    for folder in (start, *start.parents):
+        if (folder / "labkit" / "__init__.py").is_file() and (folder / "pyproject.toml").is_file():
+            return folder
+    return None
+
+
+def _root() -> Path:
+    """The repository a command acts on: the one it is run in, else the installed one."""
+    return find_root() or ROOT
+
+
+def _instructors_root() -> Path:
+    """``release`` and ``autograder`` act on the repository they are run in, and only there."""
+    root = find_root()
+    if root is None or not (root / "solutions").is_dir():
+        where = f"{root} has no solutions/" if root is not None else f"{Path.cwd()} is not in one"
+        raise ReleaseError(
+            "run this inside the instructors' repository (the folder with solutions/): " + where
+        )
+    return root
 
 
 def _check(args: argparse.Namespace) -> int:
     from labkit.grading import check_summary, grade
 
+    root = _root()
     report = grade(
-        args.submission, [args.topic], visibility={"visible"}, time_scale=args.time_scale
+        args.submission,
+        [args.topic],
+        visibility={"visible"},
+        time_scale=args.time_scale,
+        root=root,
     )
-    print(check_summary(report, args.topic))
+    print(check_summary(report, args.topic, root))
     if args.verbose:
         print(report.log)
     return 0 if report.score == report.max_score else 1
@@ -44,20 +77,23 @@ def _grade(args: argparse.Namespace) -> int:
     from labkit.grading.archive import open_submission
     from labkit.grading.runner import grade, graded_topics
 
+    root = _root()
     if args.submission in ("solutions", "exercises"):
         report = grade(
             args.submission,
             args.topic or None,
             time_scale=args.time_scale,
             memory_limit_mb=args.memory_limit,
+            root=root,
         )
     else:
-        with open_submission(args.submission, args.topic or graded_topics()) as folder:
+        with open_submission(args.submission, args.topic or graded_topics(root)) as folder:
             report = grade(
                 folder,
                 args.topic or None,
                 time_scale=args.time_scale,
                 memory_limit_mb=args.memory_limit,
+                root=root,
             )
     print(report.table())
     if args.verbose:
@@ -77,6 +113,7 @@ def _grade_all(args: argparse.Namespace) -> int:
         results_dir=args.results,
         time_scale=args.time_scale,
         memory_limit_mb=args.memory_limit,
+        root=_root(),
     )
     print(f"wrote {batch.write_gradebook(args.out, tests, grades)}")
     if args.results:
@@ -88,24 +125,27 @@ def _grade_all(args: argparse.Namespace) -> int:
 def _autograder(args: argparse.Namespace) -> int:
     from labkit.grading.autograder import build_autograder
 
-    print(f"wrote {build_autograder(args.out, args.topic or None)}")
+    root = _instructors_root()
+    print(f"wrote {build_autograder(args.out, args.topic or None, root=root)} from {root}")
     return 0
 
 
 def _release(args: argparse.Namespace) -> int:
     from labkit.grading import release
 
+    root = _instructors_root()
+    print(f"repository: {root}")
     if args.check:
-        stale = release.stale_exercises()
+        stale = release.stale_exercises(root)
         if stale:
             print(f"exercises/ is out of date ({', '.join(stale)}): run `labkit release`")
             return 1
         print("exercises/ is up to date")
         return 0
-    changed = release.write_exercises()
+    changed = release.write_exercises(root)
     print(f"exercises/: {'updated ' + ', '.join(changed) if changed else 'up to date'}")
     if args.out:
-        leaks = release.write_bundle(Path(args.out))
+        leaks = release.write_bundle(Path(args.out), root)
         if leaks:
             print(f"the release in {args.out} contains solution text:")
             for leak in leaks[:20]:
