@@ -1,6 +1,11 @@
 """Grading throughput and the cost of isolating student code.
 
-Two measurements, each against a peer measured in the same run:
+Three measurements, each against a peer measured in the same run:
+
+0. **a student's check**: ``labkit check <topic>`` (the visible tests, in
+   the worker) on the reference, per topic, with one grading process (serial)
+   and with two (both cores, the default); the target is 10 s per topic
+   on a 2-core laptop;
 
 1. **per call**: a function of a submission called through the student
    worker (:mod:`labkit.grading.isolation`) against the same function called
@@ -14,6 +19,7 @@ Two measurements, each against a peer measured in the same run:
 ::
 
     python benchmarks/grading.py                       # the whole course, 2 submissions
+    python benchmarks/grading.py --checks-only         # labkit check per topic, 1 vs 2 processes
     python benchmarks/grading.py --topic warmup --submissions 4 --in-process
 """
 
@@ -83,6 +89,27 @@ def _per_call(calls: int) -> None:
     shutil.rmtree(folder, ignore_errors=True)
 
 
+def _per_check(topics: list[str], repeats: int) -> None:
+    print(f"labkit check on solutions/ (visible tests; best of {repeats}):")
+    print(f"  {'topic':<18}{'tests':>6}{'serial s':>10}{'2 processes s':>15}{'speed-up':>10}")
+    for topic in topics:
+        timings = {}
+        for processes in (1, 2):
+            best = float("inf")
+            for _ in range(repeats):
+                start = time.perf_counter()
+                report = grade(
+                    "solutions", [topic], visibility={"visible"}, processes=processes, isolate=True
+                )
+                best = min(best, time.perf_counter() - start)
+                assert report.score == report.max_score, f"the reference lost points in {topic}"
+            timings[processes] = best
+        print(
+            f"  {topic:<18}{len(report.results):>6}{timings[1]:>10.1f}{timings[2]:>15.1f}"
+            f"{timings[1] / timings[2]:>9.2f}x"
+        )
+
+
 def _per_submission(topics: list[str], count: int, in_process: bool) -> None:
     with tempfile.TemporaryDirectory(prefix="labkit-bench-") as tmp:
         folder = Path(tmp) / "submissions"
@@ -125,7 +152,12 @@ def main() -> None:
         "--in-process", action="store_true", help="also grade without the student worker"
     )
     parser.add_argument("--skip-grading", action="store_true", help="only the per-call numbers")
+    parser.add_argument("--checks-only", action="store_true", help="only the per-topic checks")
+    parser.add_argument("--repeats", type=int, default=1, help="runs per check (the best counts)")
     args = parser.parse_args()
+    _per_check(args.topic or graded_topics(), args.repeats)
+    if args.checks_only:
+        return
     _per_call(args.calls)
     if not args.skip_grading:
         _per_submission(args.topic or graded_topics(), args.submissions, args.in_process)
