@@ -1,16 +1,25 @@
 """labkit: the helper library of a MuJoCo robotics course lab.
 
-``labkit`` holds what every topic needs (models, robots, rendering, grading);
+``labkit`` holds what every topic needs (models, robots, rendering); the grader,
+:mod:`labkit.grading`, is imported only when something grades (:func:`check`);
 what a student is asked to write lives in ``exercises/`` (stubs) and
 ``solutions/`` (reference), reached through :func:`labkit.exercise`.
 """
 
 from labkit import _gl  # noqa: F401  (chooses the rendering backend before mujoco loads)
 from labkit.arm import FrankaArm, load_arm
-from labkit.grading import check
 from labkit.models import Box, Capsule, Sphere
 from labkit.quadruped import Quadruped, load_quadruped
 from labkit.submission import exercise
+
+
+def check(topic: str, submission=None):
+    """Grade ``topic`` on its visible tests, print the table and the whole feedback, and
+    return the report (see :func:`labkit.grading.check`). The grader is imported only here:
+    ``import labkit`` does not load it."""
+    from labkit.grading import check as run_check
+
+    return run_check(topic, submission)
 
 __all__ = [
     "Box",

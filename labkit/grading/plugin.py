@@ -45,6 +45,7 @@ import pytest
 
 from labkit import submission
 from labkit.grading.feedback import FixtureTimeLimitExceeded, TimeLimitExceeded, describe, truncate
+from labkit.grading.process import isolation_enabled
 from labkit.grading.stream import EventWriter
 
 __all__ = ["DEFAULT_TIME_LIMIT", "VISIBILITIES", "GradedInfo", "graded_info", "seed_for"]
@@ -149,11 +150,7 @@ def _wants_isolation(config: pytest.Config) -> bool:
     if config.getoption("labkit_isolate"):
         return True
     source = os.environ.get(submission.ENV_VAR, "").strip()
-    return (
-        os.name == "posix"
-        and source not in ("", "solutions", "exercises")
-        and os.environ.get("LABKIT_ISOLATION", "1").strip() != "0"
-    )
+    return source not in ("", "solutions", "exercises") and isolation_enabled()
 
 
 class _Grading:

@@ -27,11 +27,8 @@ when it ends.
 
 from __future__ import annotations
 
-import collections
 import json
 import os
-import signal
-import subprocess
 import sys
 import textwrap
 import threading
@@ -41,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from labkit.grading.feedback import describe_exit, time_limit_message, truncate
+from labkit.grading.process import Child, isolation_enabled
 from labkit.grading.stream import event_channel
 from labkit.submission import ENV_VAR, ROOT
 
@@ -245,71 +243,14 @@ def _pytest_command(root: Path, stream: Path | str, scale: float, args: Sequence
     ]
 
 
-class _Process:
+def _process(
+    command: list[str], root: Path, env: dict[str, str], pass_fds: Sequence[int] = ()
+) -> Child:
     """A pytest subprocess whose output is drained into a bounded tail."""
-
-    def __init__(
-        self, command: list[str], root: Path, env: dict[str, str], pass_fds: Sequence[int] = ()
-    ):
-        self.tail: collections.deque[bytes] = collections.deque()
-        self._size = 0
-        if os.name == "posix":
-            group = {"start_new_session": True}
-        else:
-            group = {"creationflags": getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)}
-        self.proc = subprocess.Popen(
-            command,
-            cwd=root,
-            env=env,
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            pass_fds=tuple(pass_fds),
-            **group,
-        )
-        self._reader = threading.Thread(target=self._drain, daemon=True)
-        self._reader.start()
-
-    def _drain(self) -> None:
-        for chunk in iter(lambda: self.proc.stdout.read1(65536), b""):
-            self.tail.append(chunk)
-            self._size += len(chunk)
-            while self._size > _LOG_TAIL and len(self.tail) > 1:
-                self._size -= len(self.tail.popleft())
-
-    def kill_group(self) -> None:
-        """Kill the subprocess and, on POSIX, everything in its session."""
-        try:
-            if hasattr(os, "killpg"):
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            elif self.proc.poll() is None:
-                self.proc.kill()
-        except (ProcessLookupError, PermissionError):
-            pass
-
-    def finish(self, timeout: float | None = None) -> int:
-        """Wait for the exit (killing it after ``timeout`` s), kill what it left behind, return the code."""
-        try:
-            code = self.proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.kill_group()
-            code = self.proc.wait()
-        self.kill_group()
-        self._reader.join(timeout=5)
-        self.proc.stdout.close()
-        return code
-
-    def log(self) -> str:
-        return b"".join(self.tail).decode(errors="replace")[-_LOG_TAIL:]
+    return Child(command, cwd=root, env=env, tail=_LOG_TAIL, pass_fds=pass_fds)
 
 
 _describe_exit = describe_exit
-
-
-def isolation_enabled() -> bool:
-    """Whether submissions run in a student worker: on POSIX systems, unless ``LABKIT_ISOLATION=0``
-    (Windows lacks what the worker needs: inherited pipes, process groups, resource limits)."""
-    return os.name == "posix" and os.environ.get("LABKIT_ISOLATION", "1").strip() != "0"
 
 
 # -------------------------------------------------------------- collection
@@ -334,7 +275,7 @@ def collect(
         root, stream.argument, time_scale, ["--collect-only", *map(str, files)]
     )
     try:
-        process = _Process(
+        process = _process(
             command,
             root,
             _environment(None, time_scale),
@@ -359,7 +300,7 @@ def collect(
     ]
     if code != 0 or not tests:
         raise GradingError(
-            f"collecting the graded tests failed ({_describe_exit(code)}):\n{process.log()}"
+            f"collecting the graded tests failed ({_describe_exit(code)}):\n{process.output()}"
         )
     _collected[key] = tests
     return list(tests)
@@ -454,7 +395,7 @@ def _run(
         try:
             env = _environment(submission, scale)
             env["LABKIT_ISOLATION"] = "1" if isolate else "0"
-            process = _Process(
+            process = _process(
                 command,
                 root,
                 env,
@@ -472,7 +413,7 @@ def _run(
         code = process.finish()
         attempt.handle(stream.close())
         attempt.record_lost(code)
-        logs.append(process.log())
+        logs.append(process.output())
         if len(results) == before:  # no progress: give up on the rest rather than loop
             feedback = f"the grader could not run this test (pytest {_describe_exit(code)})"
             for nodeid in remaining:
@@ -560,9 +501,7 @@ def grade(
 
     def run_group(index: int) -> None:
         try:
-            outcomes[index] = _run(
-                groups[index], value, root, time_scale, isolate, memory_limit_mb
-            )
+            outcomes[index] = _run(groups[index], value, root, time_scale, isolate, memory_limit_mb)
         except BaseException as error:  # raised again below, in the caller's thread
             errors.append(error)
 

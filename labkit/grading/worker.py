@@ -405,8 +405,10 @@ def _effects(before: dict, args: tuple, kwargs: dict) -> list:
         if old is None:
             continue
         if type(value) is np.ndarray:
-            if value.shape == old.shape and value.dtype == old.dtype and not np.array_equal(
-                value, old, equal_nan=value.dtype.kind in "fc"
+            if (
+                value.shape == old.shape
+                and value.dtype == old.dtype
+                and not np.array_equal(value, old, equal_nan=value.dtype.kind in "fc")
             ):
                 changed.append([slot, "array", value])
         elif isinstance(old, dict):

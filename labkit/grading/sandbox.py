@@ -1,0 +1,258 @@
+"""The student worker's sandbox: its private folders, its user, and the process itself.
+
+:class:`Staging` copies ``labkit/``, ``models/`` and the submission's ``.py``
+files into a temporary folder of their own; :class:`WorkerProcess` starts
+``python -I -S`` there with a scrubbed environment (see
+:mod:`labkit.grading.worker` for what runs inside), two pipes and a bounded tail
+of its output, and kills it with everything it started.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from labkit.grading import wire
+from labkit.grading.process import Child
+
+__all__ = [
+    "DEFAULT_MEMORY_LIMIT",
+    "FILE_SIZE_LIMIT",
+    "MAX_CALLBACKS",
+    "OUTPUT_TAIL",
+    "Staging",
+    "WorkerProcess",
+    "protect_process",
+    "site_folders",
+    "worker_user",
+]
+
+#: default address-space limit of a worker (bytes)
+DEFAULT_MEMORY_LIMIT = 4 * 2**30
+#: largest file a worker may write (bytes)
+FILE_SIZE_LIMIT = 64 * 2**20
+#: how much of a worker's output is kept
+OUTPUT_TAIL = 16_000
+#: how many of the grader's functions a worker may hold before the numbering starts again
+MAX_CALLBACKS = 10_000
+#: environment variables a worker inherits (everything else is dropped)
+_KEEP_ENV = ("PATH", "LANG", "LC_ALL", "TZ", "MUJOCO_GL", "LABKIT_MODELS")
+
+
+def site_folders() -> list[str]:
+    found = []
+    for entry in sys.path:
+        if not entry or not ("site-packages" in entry or "dist-packages" in entry):
+            continue
+        path = Path(entry)
+        if path.is_dir() and not (path / "solutions").exists() and str(path) not in found:
+            found.append(str(path))
+    return found
+
+
+def _copy_sources(source: Path, target: Path) -> None:
+    shutil.copytree(
+        source, target, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"), symlinks=False
+    )
+
+
+@dataclass
+class Staging:
+    """The worker's private folders: ``lib/`` (copies of labkit and models), ``submission/``
+    (a copy of the submission's ``.py`` files) and ``home/`` (its working directory)."""
+
+    base: Path
+    lib: Path
+    submission: Path
+    home: Path
+
+    @classmethod
+    def create(cls, root: Path, source: Path) -> Staging:
+        base = Path(tempfile.mkdtemp(prefix="labkit-worker-"))
+        lib, submission, home = base / "lib", base / "submission", base / "home"
+        _copy_sources(root / "labkit", lib / "labkit")
+        models = Path(os.environ.get("LABKIT_MODELS", root / "models"))
+        _copy_sources(models.resolve(), lib / "models")  # ~100 KB; readable by any worker user
+        submission.mkdir()
+        home.mkdir()
+        for path in sorted(source.glob("*.py")) if source.is_dir() else []:
+            if path.is_file() and path.stat().st_size <= 2**20:
+                shutil.copyfile(path, submission / path.name)
+        user = worker_user()
+        if user is not None:  # the worker runs as another user: let it read, and write home/
+            for path in [base, *base.rglob("*")]:
+                os.chmod(path, 0o755 if path.is_dir() else 0o644)
+            os.chown(home, *user)
+        return cls(base, lib, submission, home)
+
+    def remove(self) -> None:
+        shutil.rmtree(self.base, ignore_errors=True)
+
+
+@functools.lru_cache(maxsize=1)
+def worker_user() -> tuple[int, int] | None:
+    """``(uid, gid)`` the worker runs as: ``LABKIT_WORKER_USER`` (a user name), when this
+    process is root and that user can run this Python; else None (the same user)."""
+    name = os.environ.get("LABKIT_WORKER_USER", "").strip()
+    if not name or not hasattr(os, "geteuid") or os.geteuid() != 0:
+        return None
+    try:
+        import pwd
+
+        entry = pwd.getpwnam(name)
+        subprocess.run(
+            [sys.executable, "-I", "-S", "-c", "import numpy"],
+            user=entry.pw_uid,
+            group=entry.pw_gid,
+            extra_groups=[],
+            cwd="/",
+            env={"PATH": os.environ.get("PATH", "")},
+            capture_output=True,
+            check=True,
+            timeout=60,
+        )
+    except (KeyError, ImportError, OSError, subprocess.SubprocessError):
+        return None
+    return entry.pw_uid, entry.pw_gid
+
+
+def protect_process() -> None:
+    """Make this process non-dumpable (Linux): a same-user process such as the
+    worker can then not read its memory, open its file descriptors or ptrace it."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(4, 0, 0, 0, 0)  # PR_SET_DUMPABLE = 4
+    except (OSError, AttributeError):
+        pass
+
+
+# ---------------------------------------------------------------- worker
+class WorkerProcess:
+    """One worker process, its two pipes and the tail of its output."""
+
+    def __init__(self, staging: Staging, displays: dict[str, str], memory: int):
+        self.memory = memory
+        requests_read, self.requests = os.pipe()
+        self.replies, replies_write = os.pipe()
+        config = {
+            "path": [str(staging.lib), *site_folders()],
+            "submission": str(staging.submission),
+            "displays": displays,
+            "fds": [requests_read, replies_write],
+            "memory": memory,
+            "file_size": FILE_SIZE_LIMIT,
+            "parent": os.getpid(),
+        }
+        env = {k: os.environ[k] for k in _KEEP_ENV if k in os.environ}
+        env.update(
+            HOME=str(staging.home),
+            TMPDIR=str(staging.home),
+            PYTHONHASHSEED="0",
+            OMP_NUM_THREADS="1",
+            OPENBLAS_NUM_THREADS="1",
+            MKL_NUM_THREADS="1",
+            MPLBACKEND="Agg",
+            LABKIT_WORKER="1",
+        )
+        env.setdefault("MUJOCO_GL", "disabled")
+        user = {}
+        if worker_user() is not None:
+            uid, gid = worker_user()
+            user = {"user": uid, "group": gid, "extra_groups": []}
+        from labkit.grading.worker import BOOT
+
+        try:
+            self.child = Child(
+                [sys.executable, "-I", "-S", "-c", BOOT, json.dumps(config)],
+                cwd=staging.home,
+                env=env,
+                tail=OUTPUT_TAIL,
+                pass_fds=(requests_read, replies_write),
+                **user,
+            )
+        finally:
+            os.close(requests_read)
+            os.close(replies_write)
+        self.proc = self.child.proc
+        self.reader = wire.FrameReader(self.replies)
+        self.ready = False
+        self.dead = False
+        #: robot tokens this worker holds a copy of → ids of the extra attributes it was sent
+        self.robots: dict[int, dict[str, int]] = {}
+        #: the state each robot was last sent with
+        self.states: dict[int, dict] = {}
+        #: tokens of robots that no longer exist here (the worker is told with the next request)
+        self.forgotten: list[int] = []
+        #: the grader's functions this worker may call back, by number (kept alive here)
+        self.callbacks: list = []
+        self._callback_ids: dict[int, int] = {}
+
+    @property
+    def total(self) -> int:
+        """Bytes of output read so far."""
+        return self.child.total
+
+    def callback_id(self, function) -> int:
+        """The number by which the worker calls ``function`` back."""
+        ident = self._callback_ids.get(id(function))
+        if ident is None or self.callbacks[ident] is not function:
+            if len(self.callbacks) >= MAX_CALLBACKS:  # old numbers stop working
+                self.callbacks.clear()
+                self._callback_ids.clear()
+                self.robots.clear()
+                self.states.clear()
+            ident = len(self.callbacks)
+            self.callbacks.append(function)
+            self._callback_ids[id(function)] = ident
+        return ident
+
+    def output(self, since: int = 0) -> str:
+        """The tail of what the worker printed (only what came after byte ``since``)."""
+        return self.child.output(since)
+
+    def send(self, payload: bytes) -> None:
+        wire.write_pickled(self.requests, payload)
+
+    def receive(self) -> tuple[dict, list[bytes]]:
+        if not self.ready:
+            header, _ = wire.read_message(self.reader)
+            if header.get("kind") != "ready":
+                raise wire.WireError("the worker did not start properly")
+            self.ready = True
+        return wire.read_message(self.reader)
+
+    def kill(self) -> None:
+        """Kill the worker and everything it started (idempotent, safe in a signal storm)."""
+        self.dead = True
+        self.child.kill_group()
+
+    def close(self) -> int:
+        """Stop the worker (killing it if needed); its exit code."""
+        self.kill()
+        code = self.child.finish()
+        for fd in (self.requests, self.replies):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        return code
+
+    def exit_code(self) -> int:
+        """Wait briefly for a worker that closed its pipe, then kill it."""
+        try:
+            code = self.proc.wait(timeout=2)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            code = self.proc.wait()
+        self.dead = True
+        return code

@@ -1,0 +1,324 @@
+"""The grader's side of isolation for one pytest run: one student worker, proxies per topic.
+
+:class:`Session` starts the worker (:mod:`labkit.grading.sandbox`), sends it
+requests (:class:`~labkit.grading.calls.Call`), serves its callbacks, applies the
+side effects it reports to the grader's own arguments, and turns its answers
+into values, student exceptions or clear errors.
+"""
+
+from __future__ import annotations
+
+import atexit
+import builtins
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from labkit import _robot_pickle
+from labkit.grading import wire
+from labkit.grading.calls import Call, robot_token
+from labkit.grading.feedback import StudentException, describe_exit
+from labkit.grading.proxies import ProxyModule, RemoteObject
+from labkit.grading.sandbox import DEFAULT_MEMORY_LIMIT, Staging, WorkerProcess
+from labkit.submission import ROOT, GraderInterrupt, SubmissionError, topics
+
+__all__ = ["Session", "WorkerDied"]
+
+
+class WorkerDied(SubmissionError):
+    """The worker process ended while it ran the submission's code."""
+
+
+_exception_types: dict[str, type] = {}
+
+
+def _student_exception(fields: dict, memory_limit: str) -> StudentException:
+    name = str(fields.get("type") or "Exception")[:100]
+    message = str(fields.get("message") or "")
+    cls = StudentException
+    base = getattr(builtins, name, None) if fields.get("builtin") is True else None
+    if isinstance(base, type) and issubclass(base, Exception) and base is not Exception:
+        cls = _exception_types.get(name)
+        if cls is None:
+            cls = _exception_types[name] = type(
+                name, (StudentException, base), {"__module__": "student"}
+            )
+    try:
+        error = cls(message)
+    except Exception:  # a built-in type with a constructor of its own (UnicodeDecodeError)
+        error = StudentException(message)
+    error.remote_type = name
+    where = fields.get("where")
+    if (
+        isinstance(where, list)
+        and len(where) == 2
+        and isinstance(where[0], str)
+        and type(where[1]) is int
+    ):
+        error.where = (where[0][:200], where[1])
+    error.memory_limit = memory_limit
+    return error
+
+
+class Session:
+    """The grader's side of isolation for one pytest run: one worker, proxies per topic."""
+
+    def __init__(self, source: str, root: Path = ROOT, memory_limit: int | None = None):
+        self.root = Path(root)
+        self.source = source
+        if source in ("solutions", "exercises"):
+            self.folder = self.root / source
+            self.prefix = f"{source}/"
+        else:
+            self.folder = Path(source).expanduser().resolve()
+            self.prefix = ""
+        self.memory = int(memory_limit or DEFAULT_MEMORY_LIMIT)
+        self.staging: Staging | None = None
+        self.worker: WorkerProcess | None = None
+        self.proxies: dict[str, ProxyModule] = {}
+        self.failed: dict[str, str] = {}  # topic → why it cannot be loaded (fails fast)
+        #: the running test's seed, sent to the worker before its next request
+        self._seed: int | None = None
+        self._seed_sent = False
+        atexit.register(self.close)
+
+    def seed(self, value: int) -> None:
+        """Seed the worker's global random generators with ``value`` before its next call
+        (and again for a worker started later in the same test)."""
+        self._seed, self._seed_sent = int(value), False
+
+    @property
+    def memory_text(self) -> str:
+        return f"{self.memory / 2**30:g} GB"
+
+    def display(self, topic: str) -> str:
+        return f"{self.prefix}{topic}.py"
+
+    # ------------------------------------------------------------ worker
+    def start(self) -> None:
+        """Start a worker if none is running (it imports numpy, MuJoCo and labkit at once)."""
+        if self.worker is not None and not self.worker.dead:
+            return
+        if self.worker is not None:
+            self.worker.close()
+        if self.staging is None:
+            self.staging = Staging.create(self.root, self.folder)
+        displays = {p.stem: self.display(p.stem) for p in self.staging.submission.glob("*.py")}
+        self.worker = WorkerProcess(self.staging, displays, self.memory)
+        self._seed_sent = False
+        for proxy in self.proxies.values():
+            proxy._loaded = False
+
+    def close(self) -> None:
+        if self.worker is not None:
+            self.worker.close()
+            self.worker = None
+        if self.staging is not None:
+            self.staging.remove()
+            self.staging = None
+
+    def mark(self) -> tuple[WorkerProcess | None, int]:
+        """Where the worker's output stands now (see :meth:`printed_since`)."""
+        worker = self.worker
+        return worker, worker.total if worker is not None else 0
+
+    def printed_since(self, mark: tuple[WorkerProcess | None, int], limit: int = 800) -> str:
+        """What the submission printed since ``mark`` (its last ``limit`` characters)."""
+        worker, since = mark
+        parts = []
+        if worker is not None:
+            parts.append(worker.output(since))
+        if self.worker is not None and self.worker is not worker:
+            parts.append(self.worker.output(0))
+        text = "".join(parts).strip()
+        if len(text) > limit:
+            text = "… " + text[-limit:]
+        return text
+
+    def _died(self, worker: WorkerProcess) -> WorkerDied:
+        code = worker.exit_code()
+        error = WorkerDied(
+            f"the Python process died while running this test: {describe_exit(code)}"
+        )
+        error.output = worker.output()
+        return error
+
+    def request(self, message: tuple) -> tuple[dict, list[bytes]]:
+        """Send ``message`` and return the final answer, serving callbacks meanwhile."""
+        self.start()
+        worker = self.worker
+        call = Call(worker)
+        try:
+            if message[0] == "call":
+                payload = call.dumps_call(*message[1:])
+            else:
+                payload = call.dumps(message)
+        except (pickle.PicklingError, TypeError, AttributeError) as error:
+            worker.robots.clear()  # what was marked as sent was not sent
+            worker.states.clear()
+            worker.kill()
+            raise TypeError(
+                f"the graded test passed an argument that cannot be sent to the student's process "
+                f"({error}); pass arrays, plain values, labkit objects or functions"
+            ) from None
+        clean = False
+        try:
+            if worker.forgotten:
+                tokens, worker.forgotten[:] = list(worker.forgotten), []
+                for token in tokens:
+                    worker.robots.pop(token, None)
+                    worker.states.pop(token, None)
+                worker.send(pickle.dumps(("forget", tokens)))
+            if self._seed is not None and not self._seed_sent:
+                worker.send(pickle.dumps(("seed", self._seed)))
+                self._seed_sent = True
+            worker.send(payload)
+            while True:
+                try:
+                    header, blobs = worker.receive()
+                except EOFError:
+                    raise self._died(worker) from None
+                if header.get("kind") == "callback":
+                    call.answer_callback(header, blobs)
+                    continue
+                clean = True
+                if header.get("kind") == "error" and call.callback_error is not None:
+                    raise call.callback_error  # the grader's own check failed inside the call
+                return header, blobs
+        except (BrokenPipeError, ConnectionError):
+            raise self._died(worker) from None
+        except wire.WireError as error:
+            raise SubmissionError(
+                f"the process running your code sent a malformed answer ({error})"
+            ) from None
+        finally:
+            if not clean:
+                worker.kill()
+
+    # ----------------------------------------------------------- modules
+    def module(self, topic: str) -> ProxyModule:
+        """The proxy of ``topic``, its module loaded in a live worker (``labkit.exercise``)."""
+        valid = topics(self.root)
+        if topic not in valid and not (self.folder / f"{topic}.py").is_file():
+            raise ValueError(
+                f"unknown topic {topic!r}; valid topics: {', '.join(valid) or 'none found'}"
+            )
+        if topic in self.failed:
+            raise SubmissionError(self.failed[topic])
+        path = self.folder / f"{topic}.py"
+        if not path.is_file():
+            where = self.folder if self.prefix == "" else self.root / self.prefix
+            raise SubmissionError(
+                f"the submission has no {self.display(topic)} (looked in {where})"
+            )
+        proxy = self.proxies.get(topic)
+        if proxy is None:
+            proxy = self.proxies[topic] = ProxyModule(self, topic, path)
+        if not proxy._loaded or self.worker is None or self.worker.dead:
+            self._load(proxy)
+        return proxy
+
+    def _load(self, proxy: ProxyModule) -> None:
+        topic = proxy._topic
+        try:
+            header, blobs = self.request(("load", topic))
+        except GraderInterrupt as error:
+            self.failed[topic] = f"importing {self.display(topic)} did not finish: {error}"
+            raise
+        except WorkerDied as error:
+            self.failed[topic] = (
+                f"importing {self.display(topic)} ended the Python process ({str(error).rsplit(': ', 1)[-1]})"
+            )
+            raise SubmissionError(self.failed[topic]) from None
+        if header.get("kind") == "load_error":
+            self.failed[topic] = str(header.get("message") or "the import failed")[:4000]
+            raise SubmissionError(self.failed[topic])
+        if header.get("kind") != "loaded" or not isinstance(header.get("functions"), dict):
+            raise SubmissionError("the process running your code sent a malformed answer")
+        values = wire.decode_value(header.get("value"), blobs)
+        proxy._install(header["functions"], values if isinstance(values, dict) else {})
+
+    def call(self, topic: str, name: str, args: tuple, kwargs: dict):
+        reply = self.request(("call", topic, name, args, kwargs))
+        self._apply_effects(reply, args, kwargs)
+        return self._answer(reply, name)
+
+    def _apply_effects(self, reply: tuple[dict, list[bytes]], args: tuple, kwargs: dict) -> None:
+        """Do to the grader's arguments what the call did to the worker's copies: new
+        contents of the arrays it changed in place, new states of the robots it changed."""
+        header, blobs = reply
+        if "effects" not in header:
+            return
+        effects = wire.decode_value(header["effects"], blobs)
+        if not isinstance(effects, list):
+            raise wire.WireError("malformed argument effects")
+        for entry in effects:
+            if not isinstance(entry, list) or len(entry) < 3:
+                raise wire.WireError("malformed argument effects")
+            slot, kind = entry[0], entry[1]
+            if type(slot) is int and 0 <= slot < len(args):
+                target = args[slot]
+            elif isinstance(slot, str) and slot in kwargs:
+                target = kwargs[slot]
+            else:
+                raise wire.WireError("an argument effect on an argument that was not passed")
+            if kind == "array" and type(target) is np.ndarray and target.flags.writeable:
+                new = np.asarray(entry[2])
+                if new.shape == target.shape and new.dtype.kind in "biufc":
+                    target[...] = new
+            elif kind == "robot" and _robot_pickle.is_robot(target) and len(entry) == 5:
+                state = {
+                    "vector": np.array(entry[2], dtype=float),
+                    "time": float(entry[3]),
+                    "timestep": float(entry[4]),
+                }
+                try:
+                    _robot_pickle.apply_state(target, state)
+                except ValueError:
+                    raise wire.WireError("a robot state that does not fit the robot") from None
+                if self.worker is not None:  # the worker's copy holds this state already
+                    self.worker.states[robot_token(target)] = state
+
+    def object_call(self, handle: RemoteObject, method: str | None, args: tuple, kwargs: dict):
+        """Call ``handle`` (or its ``method``) in the worker."""
+        ident = handle._check(self.worker)
+        name = f"{handle._type}.{method}" if method else handle._type
+        return self._answer(self.request(("objcall", ident, method, args, kwargs)), name)
+
+    def object_get(self, handle: RemoteObject, name: str):
+        """The attribute ``name`` of ``handle``'s object, from the worker."""
+        ident = handle._check(self.worker)
+        return self._answer(self.request(("objget", ident, name)), f"{handle._type}.{name}")
+
+    def _handle(self, worker: WorkerProcess, tree) -> RemoteObject:
+        if (
+            not isinstance(tree, dict)
+            or type(tree.get("id")) is not int
+            or not isinstance(tree.get("type"), str)
+            or not isinstance(tree.get("methods"), list)
+        ):
+            raise wire.WireError("a malformed object handle")
+        methods = frozenset(m for m in tree["methods"] if isinstance(m, str) and m.isidentifier())
+        return RemoteObject(
+            self, worker, tree["id"], tree["type"][:200], methods, tree.get("callable") is True
+        )
+
+    def _answer(self, reply: tuple[dict, list[bytes]], name: str):
+        header, blobs = reply
+        kind = header.get("kind")
+        if kind == "result":
+            worker = self.worker
+            return wire.decode_value(
+                header.get("value"), blobs, objects=lambda tree: self._handle(worker, tree)
+            )
+        if kind == "error":
+            raise _student_exception(header, self.memory_text)
+        if kind == "internal":
+            raise RuntimeError(
+                f"the student worker could not take the call ({header.get('type')}: "
+                f"{str(header.get('message'))[:500]})"
+            )
+        if kind == "bad_return":
+            raise SubmissionError(f"{name} returned {str(header.get('message'))[:500]}")
+        raise SubmissionError("the process running your code sent a malformed answer")
