@@ -155,7 +155,8 @@ def main() -> None:
     parser.add_argument("--checks-only", action="store_true", help="only the per-topic checks")
     parser.add_argument("--repeats", type=int, default=1, help="runs per check (the best counts)")
     args = parser.parse_args()
-    _per_check(args.topic or graded_topics(), args.repeats)
+    if not args.skip_grading:
+        _per_check(args.topic or graded_topics(), args.repeats)
     if args.checks_only:
         return
     _per_call(args.calls)

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from labkit.returns import register_return_type
 from labkit.validation import as_configuration, as_configurations
 
 if TYPE_CHECKING:
@@ -466,6 +467,24 @@ class Path:
             return waypoints[:1].copy()
         samples = np.linspace(0.0, arc[-1], math.ceil(arc[-1] / step) + 1)
         return np.stack([np.interp(samples, arc, column) for column in waypoints.T], axis=1)
+
+
+def _path_from_plain(waypoints, stats) -> Path:
+    """A :class:`Path` rebuilt from what crossed the wire (checked: arrays and a dict)."""
+    if not isinstance(waypoints, np.ndarray) or not isinstance(stats, dict):
+        raise TypeError("a Path is a waypoint array and a stats dict")
+    return Path(waypoints=waypoints, stats=stats)
+
+
+register_return_type(
+    Path,
+    "path",
+    lambda path: (
+        np.asarray(path.waypoints, dtype=float),
+        path.stats if isinstance(path.stats, dict) else {},
+    ),
+    _path_from_plain,
+)
 
 
 def _limit(problems: list[str], more: int, what: str) -> list[str]:

@@ -8,13 +8,14 @@ Two directions, two formats:
   binary blobs (numeric numpy arrays), framed as a 4-byte header length, the
   header, then the blobs whose lengths the header lists. :func:`decode_value`
   rebuilds only plain values — ``None``, ``bool``, ``int``, ``float``, ``str``,
-  ``list``, ``tuple``, ``dict`` and numeric arrays (``labkit.planning.Path`` is
-  rebuilt from its waypoints and stats) — so nothing the submission returns
-  can run code or fake equality in the grader.
+  ``list``, ``tuple``, ``dict``, numeric arrays, and the library's return
+  types registered in :mod:`labkit.returns` (e.g. a planner's ``Path``, rebuilt
+  by its own checked constructor from plain parts) — so nothing the submission
+  returns can run code or fake equality in the grader.
 
 Encoded values (:func:`encode_value`) are JSON trees in which an object is
 always a tag: ``{"$nd": i, "dtype": "<f8", "shape": [4, 4]}`` (blob ``i``),
-``{"$tuple": [...]}``, ``{"$dict": [[key, value], ...]}``, ``{"$path": [waypoints, stats]}``.
+``{"$tuple": [...]}``, ``{"$dict": [[key, value], ...]}``, ``{"$ret": [tag, [part, ...]]}``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+
+from labkit import returns
 
 __all__ = [
     "MAX_HEADER",
@@ -132,14 +135,6 @@ def read_message(reader: FrameReader) -> tuple[dict, list[bytes]]:
 
 
 # ------------------------------------------------------------------- values
-def _path_type():
-    try:
-        from labkit.planning import Path
-    except ImportError:  # pragma: no cover - planning is part of labkit
-        return None
-    return Path
-
-
 def encode_value(
     value: Any, blobs: list[bytes], depth: int = 0, hook: Callable[[Any], Any] | None = None
 ) -> Any:
@@ -180,16 +175,10 @@ def encode_value(
                 for k, v in value.items()
             ]
         }
-    path_type = _path_type()
-    if path_type is not None and isinstance(value, path_type):
-        waypoints = np.asarray(value.waypoints, dtype=float)
-        stats = value.stats if isinstance(value.stats, dict) else {}
-        return {
-            "$path": [
-                encode_value(waypoints, blobs, depth + 1, hook),
-                encode_value(stats, blobs, depth + 1, hook),
-            ]
-        }
+    registered = returns.by_value(value)
+    if registered is not None:
+        parts = registered.to_plain(value)
+        return {"$ret": [registered.tag, [encode_value(p, blobs, depth + 1, hook) for p in parts]]}
     if hook is not None:  # e.g. the worker's handles for the submission's own objects
         tree = hook(value)
         if tree is not None:
@@ -286,13 +275,16 @@ def decode_value(
             except TypeError:
                 raise WireError("a dict key that cannot be hashed") from None
         return out
-    if set(tree) == {"$path"} and type(tree["$path"]) is list and len(tree["$path"]) == 2:
-        path_type = _path_type()
-        waypoints = decode_value(tree["$path"][0], blobs, depth + 1, objects)
-        stats = decode_value(tree["$path"][1], blobs, depth + 1, objects)
-        if path_type is None or not isinstance(waypoints, np.ndarray) or type(stats) is not dict:
-            raise WireError("a Path without a waypoint array and a stats dict")
-        return path_type(waypoints=waypoints, stats=stats)
+    if set(tree) == {"$ret"} and type(tree["$ret"]) is list and len(tree["$ret"]) == 2:
+        tag, parts = tree["$ret"]
+        registered = returns.by_tag(tag) if type(tag) is str else None
+        if registered is None or type(parts) is not list:
+            raise WireError(f"a value of unknown library type {str(tag)[:50]!r}")
+        plain = [decode_value(p, blobs, depth + 1, objects) for p in parts]
+        try:
+            return registered.from_plain(*plain)
+        except (TypeError, ValueError) as error:
+            raise WireError(f"a malformed {registered.cls.__qualname__} ({error})") from None
     if set(tree) == {"$obj"} and objects is not None:
         return objects(tree["$obj"])
     raise WireError(f"an object with keys {sorted(tree)[:5]}")
