@@ -1,4 +1,5 @@
-"""The Franka Panda arm: limits, kinematics, collision and distance queries.
+"""The Franka Panda arm: kinematics, collision and distance queries (limits, state and
+dynamics: :class:`~labkit.robot.Robot`).
 
 :class:`FrankaArm` wraps a compiled scene (``model``, ``data``). Queries such
 as :meth:`FrankaArm.fk` or :meth:`FrankaArm.in_collision` run on a private
@@ -20,7 +21,7 @@ import numpy as np
 
 from labkit import _robot_pickle
 from labkit.models import ENV_CONTYPE, Obstacle, scene_spec
-from labkit.validation import as_configuration, as_configurations
+from labkit.robot import Robot
 
 __all__ = ["FrankaArm", "GeomDistance", "load_arm", "JOINT_NAMES", "LINK_NAMES"]
 
@@ -74,44 +75,23 @@ def load_arm(
     return _robot_pickle.remember(FrankaArm(spec.compile()), load_arm, scene, obstacles, actuation)
 
 
-class FrankaArm:
-    """The Franka Panda in a compiled MuJoCo scene."""
+class FrankaArm(Robot):
+    """The Franka Panda in a compiled MuJoCo scene (joints, limits, state and dynamics come
+    from :class:`~labkit.robot.Robot`)."""
 
     ndof = 7
     joint_names = JOINT_NAMES
     link_names = LINK_NAMES
-
-    #: pickles as its recipe and state (see labkit._robot_pickle)
-    _compact_pickle = True
-
-    def __reduce__(self):
-        """Pickle as how it was loaded plus its state, not as the whole compiled model."""
-        return _robot_pickle.reduce(self)
+    loader = "labkit.load_arm"
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None):
-        self.model = model
-        self.data = data if data is not None else mujoco.MjData(model)
-        missing = [
-            name
-            for name in JOINT_NAMES
-            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) < 0
-        ]
-        if missing:
-            raise ValueError(
-                f"the model has no Franka joints {missing}; load it with labkit.load_arm()"
-            )
-        joint_ids = [model.joint(name).id for name in JOINT_NAMES]
-        self.qpos_adr = np.array([model.jnt_qposadr[j] for j in joint_ids])
-        self.dof_adr = np.array([model.jnt_dofadr[j] for j in joint_ids])
+        self._bind(model, data)
         start = int(self.qpos_adr[0])
         if not np.array_equal(self.qpos_adr, np.arange(start, start + 7)):
             raise ValueError("the Franka joints must be consecutive in qpos (as in models/franka)")
         # Slices are several times cheaper than index arrays in the hot query loops.
         self._qslice = slice(start, start + 7)
-        self.lower = model.jnt_range[joint_ids, 0].copy()
-        self.upper = model.jnt_range[joint_ids, 1].copy()
         self.velocity_limits = VELOCITY_LIMITS.copy()
-        self.torque_limits = model.jnt_actfrcrange[joint_ids, 1].copy()
         self.ee_site = model.site("ee").id
         # With zero geom margins MuJoCo reports a contact only where geoms touch or
         # penetrate, so any contact is a collision and reading contact.dist (about
@@ -137,7 +117,6 @@ class FrankaArm:
                 if model.geom_contype[g] & ENV_CONTYPE and model.geom_bodyid[g] not in arm_bodies
             ]
         )
-        self._query = mujoco.MjData(model)
         self._fromto = np.zeros(6)
         self._jac = np.zeros((6, model.nv))
 
@@ -159,23 +138,6 @@ class FrankaArm:
         if unknown:
             raise ValueError(f"unknown {what} {unknown}; valid names: {', '.join(valid)}")
         return np.array([valid[n] for n in names])
-
-    # ------------------------------------------------------------ validation
-    def check_q(self, q, name: str = "q") -> np.ndarray:
-        """``q`` as a float array of shape (7,), or a ``ValueError`` saying what is wrong."""
-        return as_configuration(q, self.ndof, name)
-
-    def check_batch(self, qs, name: str = "qs") -> np.ndarray:
-        """``qs`` as a float array of shape (N, 7)."""
-        return as_configurations(qs, self.ndof, name)
-
-    def within_limits(self, q) -> bool:
-        q = self.check_q(q)
-        return bool(np.all(q >= self.lower) and np.all(q <= self.upper))
-
-    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
-        """A configuration drawn uniformly within the joint limits."""
-        return rng.uniform(self.lower, self.upper)
 
     # ------------------------------------------------------------ kinematics
     def _sync(self) -> mujoco.MjData:
@@ -223,15 +185,6 @@ class FrankaArm:
         mujoco.mj_comPos(self.model, query)
         mujoco.mj_jac(self.model, query, self._jac[:3], self._jac[3:], point, body_id)
         return self._jac[:3, self.dof_adr].copy()
-
-    def gravity_torques(self, q) -> np.ndarray:
-        """Joint torques (7,) that hold the arm still at ``q`` against gravity."""
-        query = self._sync()
-        query.qpos[self._qslice] = self.check_q(q)
-        query.qvel[:] = 0
-        mujoco.mj_fwdPosition(self.model, query)
-        mujoco.mj_fwdVelocity(self.model, query)
-        return query.qfrc_bias[self.dof_adr].copy()
 
     def _body_id(self, body: str) -> int:
         body_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, body)
@@ -374,16 +327,6 @@ class FrankaArm:
         )
 
     # ------------------------------------------------------------ simulation
-    @property
-    def q(self) -> np.ndarray:
-        """Current joint angles (7,) of the simulation state ``data``."""
-        return self.data.qpos[self.qpos_adr].copy()
-
-    @property
-    def qd(self) -> np.ndarray:
-        """Current joint velocities (7,) of the simulation state ``data``."""
-        return self.data.qvel[self.dof_adr].copy()
-
     def set_q(self, q) -> None:
         """Place the simulated arm at ``q`` at rest (and aim position servos there)."""
         q = self.check_q(q)

@@ -25,6 +25,7 @@ import numpy as np
 
 from labkit import _robot_pickle
 from labkit.models import ENV_CONTYPE, Obstacle, scene_spec
+from labkit.robot import Robot
 
 __all__ = ["Quadruped", "load_quadruped", "LEG_NAMES", "JOINT_NAMES", "STAND_POSE"]
 
@@ -55,37 +56,18 @@ def load_quadruped(
     return _robot_pickle.remember(robot, load_quadruped, scene, obstacles, actuation)
 
 
-class Quadruped:
-    """The quadruped in a compiled MuJoCo scene."""
+class Quadruped(Robot):
+    """The quadruped in a compiled MuJoCo scene (joints, limits, state and dynamics come from
+    :class:`~labkit.robot.Robot`; its dynamics hold the floating base as it is)."""
 
     ndof = 12
     leg_names = LEG_NAMES
     joint_names = JOINT_NAMES
-
-    #: pickles as its recipe and state (see labkit._robot_pickle)
-    _compact_pickle = True
-
-    def __reduce__(self):
-        """Pickle as how it was loaded plus its state, not as the whole compiled model."""
-        return _robot_pickle.reduce(self)
+    loader = "labkit.load_quadruped"
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None):
-        self.model = model
-        self.data = data if data is not None else mujoco.MjData(model)
-        missing = [
-            n for n in JOINT_NAMES if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) < 0
-        ]
-        if missing:
-            raise ValueError(
-                f"the model has no quadruped joints {missing}; load it with labkit.load_quadruped()"
-            )
-        joint_ids = [model.joint(name).id for name in JOINT_NAMES]
-        self.qpos_adr = model.jnt_qposadr[joint_ids].copy()
-        self.dof_adr = model.jnt_dofadr[joint_ids].copy()
+        self._bind(model, data)
         self.actuator_ids = np.array([model.actuator(name).id for name in JOINT_NAMES])
-        self.lower = model.jnt_range[joint_ids, 0].copy()
-        self.upper = model.jnt_range[joint_ids, 1].copy()
-        self.torque_limits = model.jnt_actfrcrange[joint_ids, 1].copy()
         servo = model.actuator_biastype[self.actuator_ids] == mujoco.mjtBias.mjBIAS_AFFINE
         self.actuation = "position" if bool(np.all(servo)) else "torque"
 
@@ -103,7 +85,6 @@ class Quadruped:
         self.stand_key = model.key("stand").id
         self.stand_pose = STAND_POSE.copy()
         self.stand_height = float(model.key_qpos[self.stand_key, self._base_qpos + 2])
-        self._query = mujoco.MjData(model)
         self._jac = np.zeros((3 * len(LEG_NAMES), model.nv))
         self._gravity = np.zeros(model.nv)
         if data is None:
@@ -177,12 +158,12 @@ class Quadruped:
         return qvel[:3].copy(), self.base_rotation() @ qvel[3:]
 
     def joint_positions(self) -> np.ndarray:
-        """The 12 joint angles (rad) in :attr:`joint_names` order."""
-        return self.data.qpos[self.qpos_adr].copy()
+        """The 12 joint angles (rad) in :attr:`joint_names` order (the same as :attr:`q`)."""
+        return self.q
 
     def joint_velocities(self) -> np.ndarray:
-        """The 12 joint velocities (rad/s) in :attr:`joint_names` order."""
-        return self.data.qvel[self.dof_adr].copy()
+        """The 12 joint velocities (rad/s) in :attr:`joint_names` order (the same as :attr:`qd`)."""
+        return self.qd
 
     def upright(self) -> float:
         """Cosine of the base tilt: the z component of the base z axis (1 = level, < 0 = upside down)."""

@@ -1,0 +1,75 @@
+"""The lab's topics, in one place: what makes each of them.
+
+A topic is its notebook (``notebooks/<notebook>.ipynb``), its exercise module
+(``solutions/<name>.py`` → generated ``exercises/<name>.py``), its graded tests
+(``tests/graded/test_<name>.py``), its wrong-answer fixtures
+(``tests/fixtures/wrong/<name>/``), the library modules it teaches with, its
+benchmarks and its row in README's table of notebooks. ``tests/test_topics.py``
+checks that every topic has all of them and that README agrees.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["TOPICS", "Topic", "topic"]
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the lab (see the module docstring)."""
+
+    name: str
+    notebook: str
+    library: tuple[str, ...]
+    benchmarks: tuple[str, ...]
+
+    @property
+    def exercise(self) -> str:
+        return f"exercises/{self.name}.py"
+
+    @property
+    def solution(self) -> str:
+        return f"solutions/{self.name}.py"
+
+    @property
+    def graded_tests(self) -> str:
+        return f"tests/graded/test_{self.name}.py"
+
+    @property
+    def wrong_answers(self) -> str:
+        return f"tests/fixtures/wrong/{self.name}"
+
+    @property
+    def notebook_path(self) -> str:
+        return f"notebooks/{self.notebook}.ipynb"
+
+
+TOPICS: tuple[Topic, ...] = (
+    Topic(
+        "warmup",
+        "00_getting_started",
+        library=("labkit.arm", "labkit.quadruped", "labkit.render"),
+        benchmarks=("benchmarks/render.py",),
+    ),
+    Topic(
+        "planning",
+        "01_sampling_planning",
+        library=("labkit.planning", "labkit.world2d", "labkit.plot"),
+        benchmarks=("benchmarks/planning.py", "benchmarks/collision.py"),
+    ),
+    Topic(
+        "potential_fields",
+        "02_potential_fields",
+        library=("labkit.reactive", "labkit.world2d", "labkit.plot"),
+        benchmarks=("benchmarks/reactive.py",),
+    ),
+)
+
+
+def topic(name: str) -> Topic:
+    """The topic called ``name``; a ``ValueError`` lists the valid names."""
+    for entry in TOPICS:
+        if entry.name == name:
+            return entry
+    raise ValueError(f"unknown topic {name!r}; topics: {', '.join(t.name for t in TOPICS)}")

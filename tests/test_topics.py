@@ -1,0 +1,50 @@
+# labkit: instructor-only
+"""Every topic of the manifest (labkit.topics) has all of its parts, and README agrees."""
+
+from __future__ import annotations
+
+import importlib
+import re
+
+import pytest
+
+from labkit.grading.runner import collect, graded_topics
+from labkit.submission import ROOT, topics
+from labkit.topics import TOPICS, topic
+
+
+def test_the_manifest_lists_every_topic_once():
+    names = [t.name for t in TOPICS]
+    assert len(names) == len(set(names))
+    assert sorted(names) == graded_topics() == topics()
+    with pytest.raises(ValueError, match="topics: warmup, planning"):
+        topic("planing")
+
+
+@pytest.mark.parametrize("entry", TOPICS, ids=lambda t: t.name)
+def test_a_topic_has_all_of_its_parts(entry):
+    for path in (entry.notebook_path, entry.solution, entry.exercise, entry.graded_tests):
+        assert (ROOT / path).is_file(), f"{entry.name}: {path} is missing"
+    assert (ROOT / entry.wrong_answers).is_dir(), f"{entry.name}: {entry.wrong_answers} is missing"
+    for benchmark in entry.benchmarks:
+        assert (ROOT / benchmark).is_file(), f"{entry.name}: {benchmark} is missing"
+    for module in entry.library:
+        importlib.import_module(module)
+
+
+@pytest.mark.parametrize("entry", TOPICS, ids=lambda t: t.name)
+def test_readme_row_agrees(entry):
+    readme = (ROOT / "README.md").read_text()
+    rows = [line for line in readme.splitlines() if line.startswith(f"| `{entry.notebook}` |")]
+    assert len(rows) == 1, f"README's table has no single row for {entry.notebook}"
+    row = rows[0]
+    assert f"`{entry.exercise}`" in row, row
+    tests = collect([entry.name])
+    total = sum(t.points for t in tests)
+    hidden = sum(t.points for t in tests if t.visibility != "visible")
+    match = re.search(r"(\d+) points, (\d+) of them hidden", row)
+    assert match, f"README's row for {entry.notebook} must say 'N points, M of them hidden'"
+    assert (float(match[1]), float(match[2])) == (total, hidden), (
+        f"README says {match[1]} points ({match[2]} hidden) for {entry.name}; "
+        f"the graded tests have {total:g} ({hidden:g} hidden)"
+    )
