@@ -75,6 +75,8 @@ MIN_DISTANCE = 1e-3
 def attractive_potential(q, q_goal, gain: float, threshold: float = np.inf) -> float:
     r"""The attractive potential of ``q`` towards ``q_goal``.
 
+    Graded: its value in the quadratic and the conic zone, in 2-D and 3-D.
+
     With :math:`d = \lVert q - q_g \rVert` and the switch distance
     :math:`d^*` (``threshold``):
 
@@ -98,11 +100,14 @@ def attractive_potential(q, q_goal, gain: float, threshold: float = np.inf) -> f
         :math:`U_{att}(q)` (a float).
     """
     q, q_goal = np.asarray(q, dtype=float), np.asarray(q_goal, dtype=float)
-    raise NotImplementedError("implement attractive_potential in exercises/potential_fields.py (hint: d = np.linalg.norm(q - q_goal); two cases, d <= threshold or not)")
+    raise NotImplementedError("implement attractive_potential in exercises/potential_fields.py (hint: the distance to the goal decides which of the two parts applies)")
 
 
 def attractive_force(q, q_goal, gain: float, threshold: float = np.inf) -> np.ndarray:
     r"""The attractive force :math:`F_{att} = -\nabla U_{att}(q)` (see :func:`attractive_potential`).
+
+    Graded: minus the finite-difference gradient of the potential in both zones, shape (n,);
+    the tests of functions that use it check it first.
 
     .. math::
 
@@ -120,11 +125,13 @@ def attractive_force(q, q_goal, gain: float, threshold: float = np.inf) -> np.nd
         The force (n,), pointing towards the goal.
     """
     q, q_goal = np.asarray(q, dtype=float), np.asarray(q_goal, dtype=float)
-    raise NotImplementedError("implement attractive_force in exercises/potential_fields.py (hint: the gradient of ½ k d² is k (q - q_goal); of k d* d it is k d* (q - q_goal) / d)")
+    raise NotImplementedError("implement attractive_force in exercises/potential_fields.py (hint: minus the gradient of each part of the potential: downhill, towards the goal)")
 
 
 def repulsive_potential(distance: float, gain: float, influence: float) -> float:
     r"""The repulsive potential of a point at signed distance :math:`D` from an obstacle.
+
+    Graded: its value inside and beyond the influence distance.
 
     .. math::
 
@@ -146,11 +153,14 @@ def repulsive_potential(distance: float, gain: float, influence: float) -> float
         :math:`U_{rep}` (a float).
     """
     distance = max(float(distance), MIN_DISTANCE)
-    raise NotImplementedError("implement repulsive_potential in exercises/potential_fields.py (hint: zero when distance > influence)")
+    raise NotImplementedError("implement repulsive_potential in exercises/potential_fields.py (hint: beyond the influence distance the obstacle is ignored)")
 
 
 def repulsive_force(distance: float, gradient, gain: float, influence: float) -> np.ndarray:
     r"""The repulsive force :math:`F_{rep} = -\nabla U_{rep}(q)` (see :func:`repulsive_potential`).
+
+    Graded: minus the finite-difference gradient near a disc and a box, pointing away,
+    exactly 0 beyond Q*; the tests of functions that use it check it first.
 
     By the chain rule, with :math:`\nabla D(q)` the gradient of the distance
     (a unit vector pointing away from the obstacle):
@@ -176,7 +186,7 @@ def repulsive_force(distance: float, gradient, gain: float, influence: float) ->
     """
     gradient = np.asarray(gradient, dtype=float)
     distance = max(float(distance), MIN_DISTANCE)
-    raise NotImplementedError("implement repulsive_force in exercises/potential_fields.py (hint: magnitude k (1/D - 1/Q*) / D², direction gradient; zero beyond Q*)")
+    raise NotImplementedError("implement repulsive_force in exercises/potential_fields.py (hint: the chain rule: how the potential changes with D, times the gradient of D; nothing beyond Q*)")
 
 
 # ------------------------------------------------------------------ 2-D
@@ -191,6 +201,8 @@ def field_2d(
     influence: float = 1.0,
 ) -> np.ndarray:
     r"""The total force at the point ``p`` of a 2-D world.
+
+    Graded: minus the gradient of the total potential at 12 free points of a forest world.
 
     .. math:: F(p) = F_{att}(p) + \sum_{O} F_{rep}\big(D_O(p), \nabla D_O(p)\big)
 
@@ -210,7 +222,7 @@ def field_2d(
         The force (2,).
     """
     p = np.asarray(p, dtype=float)
-    raise NotImplementedError("implement field_2d in exercises/potential_fields.py (hint: attractive_force + a repulsive_force for each obstacle in world.obstacles)")
+    raise NotImplementedError("implement field_2d in exercises/potential_fields.py (hint: the attraction plus one repulsion for every obstacle, each with its own distance and gradient)")
 
 
 def descend_2d(
@@ -225,6 +237,9 @@ def descend_2d(
     **gains,
 ) -> np.ndarray:
     r"""Gradient descent on the potential of a 2-D world, from ``start`` towards ``goal``.
+
+    Graded: the path starts at ``start``, its first step follows the field, no step exceeds
+    ``max_move``, and it reaches the goal around a disc without entering it.
 
     .. math:: p_{k+1} = p_k + \Delta p_k, \qquad
         \Delta p_k = \alpha\, F(p_k) \text{ shortened to at most } \Delta_{max}
@@ -243,7 +258,7 @@ def descend_2d(
         The visited points (N, 2), ``start`` first.
     """
     start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-    raise NotImplementedError("implement descend_2d in exercises/potential_fields.py (hint: loop: stop near the goal, else move by step * field_2d(...), at most max_move)")
+    raise NotImplementedError("implement descend_2d in exercises/potential_fields.py (hint: follow the field one step at a time, never farther than max_move; keep every visited point)")
 
 
 def unicycle_constraint(q) -> np.ndarray:
@@ -259,6 +274,9 @@ def unicycle_constraint(q) -> np.ndarray:
 def project_onto_constraints(A, F) -> np.ndarray:
     r"""The part of the field ``F`` that satisfies the velocity constraints ``A q̇ = 0``.
 
+    Graded: ``A F_proj = 0`` and ``F - F_proj`` in the span of A's rows, for the unicycle
+    and random 2×5 constraints.
+
     .. math:: F_{proj} = \left(I - A^\top (A A^\top)^{-1} A\right) F
 
     is the closest vector to :math:`F` with :math:`A F_{proj} = 0`. Solve
@@ -273,12 +291,14 @@ def project_onto_constraints(A, F) -> np.ndarray:
         :math:`F_{proj}` (n,).
     """
     A, F = np.asarray(A, dtype=float), np.asarray(F, dtype=float)
-    raise NotImplementedError("implement project_onto_constraints in exercises/potential_fields.py (hint: subtract A.T @ np.linalg.solve(A @ A.T, A @ F))")
+    raise NotImplementedError("implement project_onto_constraints in exercises/potential_fields.py (hint: remove the part of F that the constraints forbid, the part in the span of A's rows)")
 
 
 # ------------------------------------------------------ robot building blocks
 def joint_limit_force(q, lower, upper, gain: float, influence: float) -> np.ndarray:
     r"""A repulsive field that keeps every joint away from its limits.
+
+    Graded: minus the gradient of the limit potentials at three configurations.
 
     Each joint :math:`i` sees two obstacles, its limits, at the distances
     :math:`D^-_i = q_i - l_i` (gradient :math:`+e_i`) and
@@ -298,11 +318,13 @@ def joint_limit_force(q, lower, upper, gain: float, influence: float) -> np.ndar
     """
     q = np.asarray(q, dtype=float)
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    raise NotImplementedError("implement joint_limit_force in exercises/potential_fields.py (hint: per joint, repulsive_force(q - lower, +1, ...) pushes up, from upper - q down)")
+    raise NotImplementedError("implement joint_limit_force in exercises/potential_fields.py (hint: each limit is an obstacle at the joint's distance from it: the lower one pushes up, the upper one down)")
 
 
 def point_forces_to_torques(arm, q, bodies, points, forces) -> np.ndarray:
     r"""Joint torques equivalent to forces :math:`f_i` at points :math:`p_i` on the robot.
+
+    Graded: against the grader's own sum at three random configurations of the Franka.
 
     By virtual work, :math:`\tau = \sum_i J_{p_i}(q)^\top f_i`, where
     :math:`J_{p_i}` is the (3, 7) Jacobian of the point :math:`p_i` fixed on
@@ -319,11 +341,13 @@ def point_forces_to_torques(arm, q, bodies, points, forces) -> np.ndarray:
         The torques (7,).
     """
     points, forces = np.asarray(points, dtype=float), np.asarray(forces, dtype=float)
-    raise NotImplementedError("implement point_forces_to_torques in exercises/potential_fields.py (hint: add arm.point_jacobian(q, body, point).T @ force for every point)")
+    raise NotImplementedError("implement point_forces_to_torques in exercises/potential_fields.py (hint: virtual work: each force reaches the joints through the Jacobian of its own point)")
 
 
 def time_to_collision(distance: float, gradient, obstacle_velocity) -> float:
     r"""How long until an obstacle moving with ``obstacle_velocity`` closes the gap ``D``.
+
+    Graded (with :func:`predicted_distance`): an approaching and a receding obstacle.
 
     The gap shrinks at :math:`-\dot D = \nabla D \cdot v_{obs}` (the
     obstacle's velocity towards the robot; :math:`\nabla D` points from the
@@ -334,11 +358,13 @@ def time_to_collision(distance: float, gradient, obstacle_velocity) -> float:
     otherwise ``inf`` (the obstacle stays or moves away).
     """
     closing = float(np.dot(np.asarray(gradient, dtype=float), np.asarray(obstacle_velocity, float)))
-    raise NotImplementedError("implement time_to_collision in exercises/potential_fields.py (hint: closing speed <= 0 means never)")
+    raise NotImplementedError("implement time_to_collision in exercises/potential_fields.py (hint: an obstacle that does not approach never arrives)")
 
 
 def predicted_distance(distance: float, gradient, obstacle_velocity, horizon: float) -> float:
     r"""The gap to a moving obstacle ``horizon`` seconds ahead, if it keeps approaching.
+
+    Graded (with :func:`time_to_collision`): an approaching and a receding obstacle.
 
     .. math:: D_{pred} = D - T\, \max(0,\ \nabla D \cdot v_{obs})
 
@@ -349,7 +375,7 @@ def predicted_distance(distance: float, gradient, obstacle_velocity, horizon: fl
     predicted (``D`` is returned as it is).
     """
     closing = float(np.dot(np.asarray(gradient, dtype=float), np.asarray(obstacle_velocity, float)))
-    raise NotImplementedError("implement predicted_distance in exercises/potential_fields.py (hint: only a positive closing speed shrinks the distance)")
+    raise NotImplementedError("implement predicted_distance in exercises/potential_fields.py (hint: only an approaching obstacle shrinks the gap)")
 
 
 # -------------------------------------------------------------- controllers
@@ -365,6 +391,9 @@ def velocity_controller(
     influence: float = 0.2,
 ) -> np.ndarray:
     r"""Joint velocities that take the end effector to ``x_goal`` around point obstacles.
+
+    Graded: in the closed loop (2 s) the end effector reaches the goal within 2 cm past a
+    ball without touching it.
 
     The end effector position :math:`x = x_{ee}(q)` (``arm.fk``) feels the
     task-space force
@@ -388,7 +417,7 @@ def velocity_controller(
     """
     q = np.asarray(q, dtype=float)
     obstacle_points = np.asarray(obstacle_points, dtype=float).reshape(-1, 3)
-    raise NotImplementedError("implement velocity_controller in exercises/potential_fields.py (hint: f = attractive_force(x, ...) + one repulsive_force per obstacle point; J.T @ f)")
+    raise NotImplementedError("implement velocity_controller in exercises/potential_fields.py (hint: a task-space force on the end effector, mapped to the joints through its Jacobian)")
 
 
 def torque_controller(
@@ -406,6 +435,10 @@ def torque_controller(
 ) -> np.ndarray:
     r"""Joint torques that take the end effector to ``x_goal`` around point obstacles.
 
+    Graded: at rest at its goal it returns exactly ``g(q)``, moving it adds the damping
+    against the motion; in the closed loop (1.5 s) it reaches the goal past a ball without
+    touching it and comes to rest.
+
     The same task-space force :math:`f` as in :func:`velocity_controller`
     (now in newtons) acts on the arm's dynamics, so the command adds gravity
     compensation and joint damping :math:`B = b I`:
@@ -414,7 +447,9 @@ def torque_controller(
 
     Without damping the arm would oscillate about the goal for ever (the
     potential is a spring); without :math:`g(q)` it would sag
-    (``arm.gravity_torques(q)``).
+    (``arm.gravity_torques(q)``). The damping term carries a minus sign: it
+    must oppose the velocity (a slide that writes :math:`u = F + B\dot q`
+    with :math:`B > 0` feeds energy in instead).
 
     Args:
         arm: a :class:`labkit.FrankaArm` (your own copy).
@@ -428,7 +463,7 @@ def torque_controller(
     """
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
     obstacle_points = np.asarray(obstacle_points, dtype=float).reshape(-1, 3)
-    raise NotImplementedError("implement torque_controller in exercises/potential_fields.py (hint: the force f of velocity_controller, then g(q) + J.T @ f - damping * qd)")
+    raise NotImplementedError("implement torque_controller in exercises/potential_fields.py (hint: the force of velocity_controller as torques, plus holding the arm up and damping its motion)")
 
 
 def box_controller(
@@ -445,6 +480,9 @@ def box_controller(
 ) -> np.ndarray:
     r"""Joint velocities towards ``x_goal`` that keep the end effector inside a box.
 
+    Graded: the end effector never leaves the box and ends within 8 cm of the box point
+    nearest to a goal outside it.
+
     Each of the six faces of the box ``[box_lower, box_upper]`` repels the end
     effector :math:`x` from the inside: along axis :math:`i` the distances are
     :math:`D^-_i = x_i - l_i` (gradient :math:`+e_i`) and
@@ -458,7 +496,7 @@ def box_controller(
     """
     q = np.asarray(q, dtype=float)
     box_lower, box_upper = np.asarray(box_lower, dtype=float), np.asarray(box_upper, dtype=float)
-    raise NotImplementedError("implement box_controller in exercises/potential_fields.py (hint: six repulsive_force terms, gradients +e_i from the lower faces and -e_i from the upper)")
+    raise NotImplementedError("implement box_controller in exercises/potential_fields.py (hint: each face is an obstacle: the distance to it along its axis, the gradient pointing into the box)")
 
 
 def whole_body_controller(
@@ -475,6 +513,9 @@ def whole_body_controller(
     joint_limit_influence: float = 0.2,
 ) -> np.ndarray:
     r"""Joint velocities towards ``x_goal`` that keep the whole arm away from the obstacles.
+
+    Graded: the command equals the grader's sum at poses where a ball is closest to the
+    forearm (not the hand); closed loops above the table and under a ball without contact.
 
     Every pair :math:`i` of a robot geom (link capsules, hand, fingers) and an
     obstacle geom closer than :math:`Q^*` contributes a repulsive force at the
@@ -503,7 +544,7 @@ def whole_body_controller(
         :math:`\dot q` (7,) in rad/s.
     """
     q = np.asarray(q, dtype=float)
-    raise NotImplementedError("implement whole_body_controller in exercises/potential_fields.py (hint: closest_points, then sum jacobian[i].T @ repulsive_force(...) over the pairs)")
+    raise NotImplementedError("implement whole_body_controller in exercises/potential_fields.py (hint: every close pair repels at its own robot point, through that point's Jacobian)")
 
 
 def moving_obstacle_controller(
@@ -523,6 +564,9 @@ def moving_obstacle_controller(
     joint_limit_influence: float = 0.2,
 ) -> np.ndarray:
     r""":func:`whole_body_controller` with an obstacle that moves on a known path.
+
+    Graded: the arm dodges a ball thrown at 2 m/s (within the Franka's acceleration limits)
+    and is back within 5 cm; with ``horizon=0`` the ball must come at least 3 cm closer.
 
     Put the obstacle where it is now in your copy of the arm
     (``arm.set_obstacle_position(obstacle, obstacle_position)``) so that the
@@ -545,4 +589,4 @@ def moving_obstacle_controller(
     """
     q = np.asarray(q, dtype=float)
     obstacle_velocity = np.asarray(obstacle_velocity, dtype=float)
-    raise NotImplementedError("implement moving_obstacle_controller in exercises/potential_fields.py (hint: set the obstacle position, closest_points up to Q* + T|v|, predicted_distance for its pairs)")
+    raise NotImplementedError("implement moving_obstacle_controller in exercises/potential_fields.py (hint: put the obstacle where it is, look far enough to see it in time, repel with the predicted gap)")

@@ -102,10 +102,13 @@ def panda_fk(q) -> np.ndarray:
 
     Returns:
         The (4, 4) homogeneous transform of the TCP (MuJoCo's ``ee`` site).
+
+    Graded: the (4, 4) result is a homogeneous transform and matches MuJoCo's ``ee`` pose
+    (position and rotation to 1e-6) at 22 configurations, and near the joint limits.
     """
     q = np.asarray(q, dtype=float)
 
-    raise NotImplementedError("implement panda_fk in exercises/warmup.py (hint: multiply the DH transform of each row, then the flange, hand and TCP transforms)")
+    raise NotImplementedError("implement panda_fk in exercises/warmup.py (hint: one transform per row of the table, chained from the base outwards, then the three fixed transforms after joint 7)")
 
 
 def numerical_jacobian(f: Callable[[np.ndarray], np.ndarray], q, eps: float = 1e-6) -> np.ndarray:
@@ -125,6 +128,10 @@ def numerical_jacobian(f: Callable[[np.ndarray], np.ndarray], q, eps: float = 1e
 
     Returns:
         The (m, n) Jacobian.
+
+    Graded: the (m, n) result matches exact Jacobians to 1e-8 (a small function, MuJoCo's
+    TCP Jacobian), is a central difference with the step ``eps`` you are given, and every
+    call of ``f`` moves one coordinate of ``q`` only, leaving ``q`` itself unchanged.
     """
     q = np.array(q, dtype=float)
     raise NotImplementedError("implement numerical_jacobian in exercises/warmup.py")
@@ -156,6 +163,10 @@ def gravity_compensation(arm, q) -> np.ndarray:
 
     Returns:
         The 7 joint torques (N m).
+
+    Graded: the torques match MuJoCo's gravity torques to 1e-6 N m at 20 configurations,
+    ``arm.data`` is left as it was, and a torque-controlled arm driven by them stays within
+    1e-3 rad of where it starts for 1 s.
     """
     q = np.asarray(q, dtype=float)
-    raise NotImplementedError("implement gravity_compensation in exercises/warmup.py (hint: sum -J_c^T m g over the bodies, with mujoco.mj_jacBodyCom)")
+    raise NotImplementedError("implement gravity_compensation in exercises/warmup.py (hint: virtual work: the weight of every moving body acts at its centre of mass, and mujoco.mj_jacBodyCom says how that point moves with the joints)")

@@ -21,6 +21,7 @@ def check(topic: str, submission=None):
 
     return run_check(topic, submission)
 
+
 __all__ = [
     "Box",
     "Capsule",

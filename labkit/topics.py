@@ -55,13 +55,13 @@ TOPICS: tuple[Topic, ...] = (
     Topic(
         "planning",
         "01_sampling_planning",
-        library=("labkit.planning", "labkit.world2d", "labkit.plot"),
+        library=("labkit.planning", "labkit.planning_stats", "labkit.world2d", "labkit.plot"),
         benchmarks=("benchmarks/planning.py", "benchmarks/collision.py"),
     ),
     Topic(
         "potential_fields",
         "02_potential_fields",
-        library=("labkit.reactive", "labkit.world2d", "labkit.plot"),
+        library=("labkit.reactive", "labkit.world2d", "labkit.plot", "labkit.widgets"),
         benchmarks=("benchmarks/reactive.py",),
     ),
 )

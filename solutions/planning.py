@@ -129,6 +129,10 @@ def grid_search(grid: OccupancyGrid, start, goal) -> Path | None:
     are cell centres, ``c_1`` the start cell, ``c_k`` the goal cell) and
     stats ``{"cost": length through the centres, "expanded": number of cells
     expanded, "closed": (nx, ny) bool array of the expanded cells}``.
+
+    Graded: the path is valid, steps between neighbouring free cell centres and
+    costs no more than the grader's own 8-connected shortest path; a walled-in
+    goal gives None.
     """
     start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
     # BEGIN SOLUTION hint: A* with a heap of (f = g + h, cell); neighbours are the 8 surrounding free cells
@@ -192,6 +196,10 @@ def prm_roadmap(
     (M, dof), connect each node to its ``k`` nearest neighbours (a KD-tree,
     ``scipy.spatial.cKDTree``) and keep the valid connections as ``edges``,
     an (E, 2) int array of node indices with ``i < j``, each pair once.
+
+    Graded: the nodes are valid, every edge joins k-nearest neighbours and is
+    collision-free (re-checked on the exact obstacles), and at least 90 % of the
+    valid k-nearest connections are kept.
     """
     # BEGIN SOLUTION hint: sample, filter with problem.is_valid_batch, query cKDTree(nodes) for k + 1 neighbours
     samples = np.array([problem.sample(rng) for _ in range(n_samples)]).reshape(-1, problem.dof)
@@ -219,6 +227,9 @@ def prm(
     (valid edges only); the shortest path in the graph (edge weight = length,
     Dijkstra, e.g. ``scipy.sparse.csgraph.dijkstra``) is returned with stats
     ``{"nodes": roadmap nodes, "edges": roadmap edges, "checks", "time"}``.
+
+    Graded: every path is valid and paths are found for most seeds in the forest
+    and the maze (``prm_roadmap`` is checked first).
     """
     # BEGIN SOLUTION hint: append start and goal to the nodes, add their edges, run dijkstra on the graph
     started = time.perf_counter()
@@ -258,8 +269,12 @@ def steer(q_from, q_to, step_size: float) -> np.ndarray:
 
     ``q_to`` itself when ``‖q_to - q_from‖ <= step_size``, else
     ``q_from + step_size (q_to - q_from) / ‖q_to - q_from‖``.
+
+    Graded: the point for targets farther and nearer than ``step_size``, in 2-D
+    and 3-D; every tree planner's test checks ``steer`` first. Return a new
+    array: in a planner ``q_from`` is a node of the tree.
     """
-    # BEGIN SOLUTION
+    # BEGIN SOLUTION hint: return a new array: q_from may be a row of the tree, and np.asarray does not copy
     q_from, q_to = np.asarray(q_from, dtype=float), np.asarray(q_to, dtype=float)
     delta = q_to - q_from
     gap = math.sqrt(float(delta @ delta))
@@ -285,6 +300,10 @@ def rrt(
     ``step_size`` of the goal and the edge to the goal is valid, add the goal
     and return the tree path. Stats: ``{"nodes", "parents", "iterations",
     "checks", "time"}`` (the tree, for plotting).
+
+    Graded: valid paths for most seeds in the maze and the forest, no segment
+    longer than ``step_size``; the same seed gives the same path, another seed
+    another one.
     """
     # BEGIN SOLUTION hint: draw rng.random() for the goal bias first in every iteration
     started = time.perf_counter()
@@ -321,6 +340,9 @@ def rrt_connect(
     ``step_size``) until it reaches it (solved) or a step is invalid. Then
     the trees swap roles. Stats: ``{"nodes", "parents", "iterations",
     "checks", "time"}`` of the start tree.
+
+    Graded: valid paths for most seeds through the narrow gap, and for every
+    seed in the three Franka scenes.
     """
 
     # BEGIN SOLUTION hint: in the connect step, problem.first_invalid(points) stops at the first collision
@@ -399,6 +421,11 @@ def rrt_star(
     run of ``n`` iterations repeats the first ``n`` of a longer run with the
     same seed, which is how this property is checked. Stats: ``{"nodes", "parents",
     "cost", "iterations", "checks", "time"}``.
+
+    Graded: the same seed gives the same path; the length after 250, 500 and
+    1000 iterations never increases; after 1200 iterations the paths among the
+    polygons average within 1.09 times the grid optimum (RRT without rewiring
+    averages 1.2 times).
     """
     # BEGIN SOLUTION hint: keep children lists so a rewire can lower the costs of a whole subtree
     started = time.perf_counter()
@@ -481,6 +508,9 @@ def shortcut(
     valid, replace the part of the path between them by that edge. By the
     triangle inequality the length never grows. Stats: ``{"length_before",
     "length_after", "checks", "time"}``.
+
+    Graded: the result is valid and never longer, and jagged staircase paths
+    get at least 10 % shorter.
     """
     # BEGIN SOLUTION hint: parametrise the path by arc length with np.cumsum of the segment lengths
     started = time.perf_counter()

@@ -72,6 +72,8 @@ MIN_DISTANCE = 1e-3
 def attractive_potential(q, q_goal, gain: float, threshold: float = np.inf) -> float:
     r"""The attractive potential of ``q`` towards ``q_goal``.
 
+    Graded: its value in the quadratic and the conic zone, in 2-D and 3-D.
+
     With :math:`d = \lVert q - q_g \rVert` and the switch distance
     :math:`d^*` (``threshold``):
 
@@ -95,7 +97,7 @@ def attractive_potential(q, q_goal, gain: float, threshold: float = np.inf) -> f
         :math:`U_{att}(q)` (a float).
     """
     q, q_goal = np.asarray(q, dtype=float), np.asarray(q_goal, dtype=float)
-    # BEGIN SOLUTION hint: d = np.linalg.norm(q - q_goal); two cases, d <= threshold or not
+    # BEGIN SOLUTION hint: the distance to the goal decides which of the two parts applies
     d = float(np.linalg.norm(q - q_goal))
     if d <= threshold:
         return 0.5 * gain * d**2
@@ -105,6 +107,9 @@ def attractive_potential(q, q_goal, gain: float, threshold: float = np.inf) -> f
 
 def attractive_force(q, q_goal, gain: float, threshold: float = np.inf) -> np.ndarray:
     r"""The attractive force :math:`F_{att} = -\nabla U_{att}(q)` (see :func:`attractive_potential`).
+
+    Graded: minus the finite-difference gradient of the potential in both zones, shape (n,);
+    the tests of functions that use it check it first.
 
     .. math::
 
@@ -122,7 +127,7 @@ def attractive_force(q, q_goal, gain: float, threshold: float = np.inf) -> np.nd
         The force (n,), pointing towards the goal.
     """
     q, q_goal = np.asarray(q, dtype=float), np.asarray(q_goal, dtype=float)
-    # BEGIN SOLUTION hint: the gradient of ½ k d² is k (q - q_goal); of k d* d it is k d* (q - q_goal) / d
+    # BEGIN SOLUTION hint: minus the gradient of each part of the potential: downhill, towards the goal
     error = q - q_goal
     d = float(error @ error) ** 0.5  # ‖error‖ (np.linalg.norm is slower for a 1 kHz loop)
     if d <= threshold:
@@ -133,6 +138,8 @@ def attractive_force(q, q_goal, gain: float, threshold: float = np.inf) -> np.nd
 
 def repulsive_potential(distance: float, gain: float, influence: float) -> float:
     r"""The repulsive potential of a point at signed distance :math:`D` from an obstacle.
+
+    Graded: its value inside and beyond the influence distance.
 
     .. math::
 
@@ -154,7 +161,7 @@ def repulsive_potential(distance: float, gain: float, influence: float) -> float
         :math:`U_{rep}` (a float).
     """
     distance = max(float(distance), MIN_DISTANCE)
-    # BEGIN SOLUTION hint: zero when distance > influence
+    # BEGIN SOLUTION hint: beyond the influence distance the obstacle is ignored
     if distance > influence:
         return 0.0
     return 0.5 * gain * (1.0 / distance - 1.0 / influence) ** 2
@@ -163,6 +170,9 @@ def repulsive_potential(distance: float, gain: float, influence: float) -> float
 
 def repulsive_force(distance: float, gradient, gain: float, influence: float) -> np.ndarray:
     r"""The repulsive force :math:`F_{rep} = -\nabla U_{rep}(q)` (see :func:`repulsive_potential`).
+
+    Graded: minus the finite-difference gradient near a disc and a box, pointing away,
+    exactly 0 beyond Q*; the tests of functions that use it check it first.
 
     By the chain rule, with :math:`\nabla D(q)` the gradient of the distance
     (a unit vector pointing away from the obstacle):
@@ -188,7 +198,7 @@ def repulsive_force(distance: float, gradient, gain: float, influence: float) ->
     """
     gradient = np.asarray(gradient, dtype=float)
     distance = max(float(distance), MIN_DISTANCE)
-    # BEGIN SOLUTION hint: magnitude k (1/D - 1/Q*) / D², direction gradient; zero beyond Q*
+    # BEGIN SOLUTION hint: the chain rule: how the potential changes with D, times the gradient of D; nothing beyond Q*
     if distance > influence:
         return np.zeros_like(gradient)
     return gain * (1.0 / distance - 1.0 / influence) / distance**2 * gradient
@@ -208,6 +218,8 @@ def field_2d(
 ) -> np.ndarray:
     r"""The total force at the point ``p`` of a 2-D world.
 
+    Graded: minus the gradient of the total potential at 12 free points of a forest world.
+
     .. math:: F(p) = F_{att}(p) + \sum_{O} F_{rep}\big(D_O(p), \nabla D_O(p)\big)
 
     with one repulsive term per obstacle :math:`O` of ``world.obstacles``
@@ -226,7 +238,7 @@ def field_2d(
         The force (2,).
     """
     p = np.asarray(p, dtype=float)
-    # BEGIN SOLUTION hint: attractive_force + a repulsive_force for each obstacle in world.obstacles
+    # BEGIN SOLUTION hint: the attraction plus one repulsion for every obstacle, each with its own distance and gradient
     force = attractive_force(p, goal, attractive_gain, threshold)
     for obstacle in world.obstacles:
         distance, gradient = obstacle.distance_and_gradient(p[None])
@@ -248,6 +260,9 @@ def descend_2d(
 ) -> np.ndarray:
     r"""Gradient descent on the potential of a 2-D world, from ``start`` towards ``goal``.
 
+    Graded: the path starts at ``start``, its first step follows the field, no step exceeds
+    ``max_move``, and it reaches the goal around a disc without entering it.
+
     .. math:: p_{k+1} = p_k + \Delta p_k, \qquad
         \Delta p_k = \alpha\, F(p_k) \text{ shortened to at most } \Delta_{max}
 
@@ -265,7 +280,7 @@ def descend_2d(
         The visited points (N, 2), ``start`` first.
     """
     start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-    # BEGIN SOLUTION hint: loop: stop near the goal, else move by step * field_2d(...), at most max_move
+    # BEGIN SOLUTION hint: follow the field one step at a time, never farther than max_move; keep every visited point
     path = [start]
     p = start
     for _ in range(max_steps):
@@ -294,6 +309,9 @@ def unicycle_constraint(q) -> np.ndarray:
 def project_onto_constraints(A, F) -> np.ndarray:
     r"""The part of the field ``F`` that satisfies the velocity constraints ``A q̇ = 0``.
 
+    Graded: ``A F_proj = 0`` and ``F - F_proj`` in the span of A's rows, for the unicycle
+    and random 2×5 constraints.
+
     .. math:: F_{proj} = \left(I - A^\top (A A^\top)^{-1} A\right) F
 
     is the closest vector to :math:`F` with :math:`A F_{proj} = 0`. Solve
@@ -308,7 +326,7 @@ def project_onto_constraints(A, F) -> np.ndarray:
         :math:`F_{proj}` (n,).
     """
     A, F = np.asarray(A, dtype=float), np.asarray(F, dtype=float)
-    # BEGIN SOLUTION hint: subtract A.T @ np.linalg.solve(A @ A.T, A @ F)
+    # BEGIN SOLUTION hint: remove the part of F that the constraints forbid, the part in the span of A's rows
     return F - A.T @ np.linalg.solve(A @ A.T, A @ F)
     # END SOLUTION
 
@@ -316,6 +334,8 @@ def project_onto_constraints(A, F) -> np.ndarray:
 # ------------------------------------------------------ robot building blocks
 def joint_limit_force(q, lower, upper, gain: float, influence: float) -> np.ndarray:
     r"""A repulsive field that keeps every joint away from its limits.
+
+    Graded: minus the gradient of the limit potentials at three configurations.
 
     Each joint :math:`i` sees two obstacles, its limits, at the distances
     :math:`D^-_i = q_i - l_i` (gradient :math:`+e_i`) and
@@ -335,7 +355,7 @@ def joint_limit_force(q, lower, upper, gain: float, influence: float) -> np.ndar
     """
     q = np.asarray(q, dtype=float)
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    # BEGIN SOLUTION hint: per joint, repulsive_force(q - lower, +1, ...) pushes up, from upper - q down
+    # BEGIN SOLUTION hint: each limit is an obstacle at the joint's distance from it: the lower one pushes up, the upper one down
     force = [0.0] * len(q)
     # Python floats: a controller calls this every millisecond, numpy scalars are slower
     limits = zip(q.tolist(), lower.tolist(), upper.tolist(), strict=True)
@@ -350,6 +370,8 @@ def joint_limit_force(q, lower, upper, gain: float, influence: float) -> np.ndar
 
 def point_forces_to_torques(arm, q, bodies, points, forces) -> np.ndarray:
     r"""Joint torques equivalent to forces :math:`f_i` at points :math:`p_i` on the robot.
+
+    Graded: against the grader's own sum at three random configurations of the Franka.
 
     By virtual work, :math:`\tau = \sum_i J_{p_i}(q)^\top f_i`, where
     :math:`J_{p_i}` is the (3, 7) Jacobian of the point :math:`p_i` fixed on
@@ -366,7 +388,7 @@ def point_forces_to_torques(arm, q, bodies, points, forces) -> np.ndarray:
         The torques (7,).
     """
     points, forces = np.asarray(points, dtype=float), np.asarray(forces, dtype=float)
-    # BEGIN SOLUTION hint: add arm.point_jacobian(q, body, point).T @ force for every point
+    # BEGIN SOLUTION hint: virtual work: each force reaches the joints through the Jacobian of its own point
     torque = np.zeros(7)
     for body, point, force in zip(bodies, points, forces, strict=True):
         torque += arm.point_jacobian(q, body, point).T @ force
@@ -377,6 +399,8 @@ def point_forces_to_torques(arm, q, bodies, points, forces) -> np.ndarray:
 def time_to_collision(distance: float, gradient, obstacle_velocity) -> float:
     r"""How long until an obstacle moving with ``obstacle_velocity`` closes the gap ``D``.
 
+    Graded (with :func:`predicted_distance`): an approaching and a receding obstacle.
+
     The gap shrinks at :math:`-\dot D = \nabla D \cdot v_{obs}` (the
     obstacle's velocity towards the robot; :math:`\nabla D` points from the
     obstacle to the robot). If it shrinks,
@@ -386,7 +410,7 @@ def time_to_collision(distance: float, gradient, obstacle_velocity) -> float:
     otherwise ``inf`` (the obstacle stays or moves away).
     """
     closing = float(np.dot(np.asarray(gradient, dtype=float), np.asarray(obstacle_velocity, float)))
-    # BEGIN SOLUTION hint: closing speed <= 0 means never
+    # BEGIN SOLUTION hint: an obstacle that does not approach never arrives
     if closing <= 0:
         return float("inf")
     return max(float(distance), 0.0) / closing
@@ -395,6 +419,8 @@ def time_to_collision(distance: float, gradient, obstacle_velocity) -> float:
 
 def predicted_distance(distance: float, gradient, obstacle_velocity, horizon: float) -> float:
     r"""The gap to a moving obstacle ``horizon`` seconds ahead, if it keeps approaching.
+
+    Graded (with :func:`time_to_collision`): an approaching and a receding obstacle.
 
     .. math:: D_{pred} = D - T\, \max(0,\ \nabla D \cdot v_{obs})
 
@@ -405,7 +431,7 @@ def predicted_distance(distance: float, gradient, obstacle_velocity, horizon: fl
     predicted (``D`` is returned as it is).
     """
     closing = float(np.dot(np.asarray(gradient, dtype=float), np.asarray(obstacle_velocity, float)))
-    # BEGIN SOLUTION hint: only a positive closing speed shrinks the distance
+    # BEGIN SOLUTION hint: only an approaching obstacle shrinks the gap
     return float(distance) - horizon * max(closing, 0.0)
     # END SOLUTION
 
@@ -423,6 +449,9 @@ def velocity_controller(
     influence: float = 0.2,
 ) -> np.ndarray:
     r"""Joint velocities that take the end effector to ``x_goal`` around point obstacles.
+
+    Graded: in the closed loop (2 s) the end effector reaches the goal within 2 cm past a
+    ball without touching it.
 
     The end effector position :math:`x = x_{ee}(q)` (``arm.fk``) feels the
     task-space force
@@ -446,7 +475,7 @@ def velocity_controller(
     """
     q = np.asarray(q, dtype=float)
     obstacle_points = np.asarray(obstacle_points, dtype=float).reshape(-1, 3)
-    # BEGIN SOLUTION hint: f = attractive_force(x, ...) + one repulsive_force per obstacle point; J.T @ f
+    # BEGIN SOLUTION hint: a task-space force on the end effector, mapped to the joints through its Jacobian
     x, _ = arm.fk(q)
     force = attractive_force(x, x_goal, attractive_gain, threshold)
     for o in obstacle_points:
@@ -472,6 +501,10 @@ def torque_controller(
 ) -> np.ndarray:
     r"""Joint torques that take the end effector to ``x_goal`` around point obstacles.
 
+    Graded: at rest at its goal it returns exactly ``g(q)``, moving it adds the damping
+    against the motion; in the closed loop (1.5 s) it reaches the goal past a ball without
+    touching it and comes to rest.
+
     The same task-space force :math:`f` as in :func:`velocity_controller`
     (now in newtons) acts on the arm's dynamics, so the command adds gravity
     compensation and joint damping :math:`B = b I`:
@@ -480,7 +513,9 @@ def torque_controller(
 
     Without damping the arm would oscillate about the goal for ever (the
     potential is a spring); without :math:`g(q)` it would sag
-    (``arm.gravity_torques(q)``).
+    (``arm.gravity_torques(q)``). The damping term carries a minus sign: it
+    must oppose the velocity (a slide that writes :math:`u = F + B\dot q`
+    with :math:`B > 0` feeds energy in instead).
 
     Args:
         arm: a :class:`labkit.FrankaArm` (your own copy).
@@ -494,7 +529,7 @@ def torque_controller(
     """
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
     obstacle_points = np.asarray(obstacle_points, dtype=float).reshape(-1, 3)
-    # BEGIN SOLUTION hint: the force f of velocity_controller, then g(q) + J.T @ f - damping * qd
+    # BEGIN SOLUTION hint: the force of velocity_controller as torques, plus holding the arm up and damping its motion
     x, _ = arm.fk(q)
     force = attractive_force(x, x_goal, attractive_gain, threshold)
     for o in obstacle_points:
@@ -519,6 +554,9 @@ def box_controller(
 ) -> np.ndarray:
     r"""Joint velocities towards ``x_goal`` that keep the end effector inside a box.
 
+    Graded: the end effector never leaves the box and ends within 8 cm of the box point
+    nearest to a goal outside it.
+
     Each of the six faces of the box ``[box_lower, box_upper]`` repels the end
     effector :math:`x` from the inside: along axis :math:`i` the distances are
     :math:`D^-_i = x_i - l_i` (gradient :math:`+e_i`) and
@@ -532,7 +570,7 @@ def box_controller(
     """
     q = np.asarray(q, dtype=float)
     box_lower, box_upper = np.asarray(box_lower, dtype=float), np.asarray(box_upper, dtype=float)
-    # BEGIN SOLUTION hint: six repulsive_force terms, gradients +e_i from the lower faces and -e_i from the upper
+    # BEGIN SOLUTION hint: each face is an obstacle: the distance to it along its axis, the gradient pointing into the box
     x, _ = arm.fk(q)
     force = attractive_force(x, x_goal, attractive_gain, threshold)
     for axis in range(3):
@@ -557,6 +595,9 @@ def whole_body_controller(
     joint_limit_influence: float = 0.2,
 ) -> np.ndarray:
     r"""Joint velocities towards ``x_goal`` that keep the whole arm away from the obstacles.
+
+    Graded: the command equals the grader's sum at poses where a ball is closest to the
+    forearm (not the hand); closed loops above the table and under a ball without contact.
 
     Every pair :math:`i` of a robot geom (link capsules, hand, fingers) and an
     obstacle geom closer than :math:`Q^*` contributes a repulsive force at the
@@ -585,7 +626,7 @@ def whole_body_controller(
         :math:`\dot q` (7,) in rad/s.
     """
     q = np.asarray(q, dtype=float)
-    # BEGIN SOLUTION hint: closest_points, then sum jacobian[i].T @ repulsive_force(...) over the pairs
+    # BEGIN SOLUTION hint: every close pair repels at its own robot point, through that point's Jacobian
     near = reactive.closest_points(arm, q, obstacles, influence)
     qdot = near.ee_jacobian.T @ attractive_force(near.ee, x_goal, attractive_gain, threshold)
     # repulsive_force for all pairs at once (every pair is within Q*): a loop over
@@ -617,6 +658,9 @@ def moving_obstacle_controller(
 ) -> np.ndarray:
     r""":func:`whole_body_controller` with an obstacle that moves on a known path.
 
+    Graded: the arm dodges a ball thrown at 2 m/s (within the Franka's acceleration limits)
+    and is back within 5 cm; with ``horizon=0`` the ball must come at least 3 cm closer.
+
     Put the obstacle where it is now in your copy of the arm
     (``arm.set_obstacle_position(obstacle, obstacle_position)``) so that the
     distance queries see it. For the pairs with the moving obstacle, repel with
@@ -638,7 +682,7 @@ def moving_obstacle_controller(
     """
     q = np.asarray(q, dtype=float)
     obstacle_velocity = np.asarray(obstacle_velocity, dtype=float)
-    # BEGIN SOLUTION hint: set the obstacle position, closest_points up to Q* + T|v|, predicted_distance for its pairs
+    # BEGIN SOLUTION hint: put the obstacle where it is, look far enough to see it in time, repel with the predicted gap
     arm.set_obstacle_position(obstacle, obstacle_position)
     # look further for the moving obstacle: it may close the gap within the horizon
     reach = influence + horizon * float(np.linalg.norm(obstacle_velocity))

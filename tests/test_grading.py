@@ -4,18 +4,16 @@ Grading runs in subprocesses (as it does for real); the fault fixtures in
 ``tests/fixtures/submissions/`` are patches that each break one function of
 the warm-up (applied to ``solutions/warmup.py`` by :func:`fixture_submission`),
 and exactly the tests of that function must fail, with the feedback a student
-should see. The mutants at the end check that the graded tests catch the
-usual wrong answers. The adversarial fixtures are in ``tests/test_isolation.py``.
+should see. Typical wrong answers are in ``tests/fixtures/wrong/`` (graded by
+``tests/test_wrong_answers.py``); the adversarial fixtures are in
+``tests/test_isolation.py``.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
-import sys
 import textwrap
-import types
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +28,6 @@ from labkit.grading.runner import collect, grade
 from labkit.submission import ROOT, SubmissionError
 
 FIXTURES = ROOT / "tests" / "fixtures" / "submissions"
-GRADED = ROOT / "tests" / "graded" / "test_warmup.py"
 #: graded test name prefix → the function of the warm-up it grades
 FUNCTION_OF = {
     "test_fk_": "panda_fk",
@@ -314,81 +311,3 @@ def test_cli_usage_errors(capsys):
     assert main(["check", "nope"]) == 2
     assert "no graded tests for nope" in capsys.readouterr().err
 
-
-# ----------------------------------------------------------------- mutants
-def _graded_module() -> types.ModuleType:
-    spec = importlib.util.spec_from_file_location("_labkit_graded_warmup", GRADED)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-def _mutant(old: str, new: str) -> types.ModuleType:
-    """The reference with one edit (which must apply exactly once)."""
-    source = (ROOT / "solutions" / "warmup.py").read_text()
-    assert source.count(old) == 1, f"the mutation {old!r} no longer applies to solutions/warmup.py"
-    module = types.ModuleType("_labkit_mutant")
-    exec(compile(source.replace(old, new), "<mutant>", "exec"), module.__dict__)
-    return module
-
-
-MUTANTS = [
-    # (mutation, graded test that must catch it, words of the feedback)
-    (
-        ("[0.0, 0.0, -np.pi / 2],", "[0.0, 0.0, np.pi / 2],"),
-        "test_fk_matches_mujoco",
-        "TCP position is off",
-    ),
-    (("@ rot_z(HAND_ANGLE) ", ""), "test_fk_matches_mujoco", "off by 45° about the TCP z axis"),
-    (
-        ("rot_z(HAND_ANGLE)", "rot_z(-HAND_ANGLE)"),
-        "test_fk_matches_mujoco",
-        "sign of the hand's rotation",
-    ),
-    ((" @ translate(z=TCP_OFFSET)", ""), "test_fk_matches_mujoco", "TCP offset missing"),
-    (
-        ("np.asarray(f(q - step), dtype=float)", "np.asarray(f(q), dtype=float)"),
-        "test_jacobian_of_fk",
-        "off by",
-    ),
-    (
-        ("step[j] = eps", "step[j] = 1e-6"),
-        "test_jacobian_central_differences",
-        "the eps you are given",
-    ),
-    (("torque -= model", "torque += model"), "test_gravity_matches_mujoco", "sign is flipped"),
-    (
-        ("range(1, model.nbody)", "range(1, model.nbody - 3)"),
-        "test_gravity_matches_mujoco",
-        "torques are off",
-    ),
-    (
-        ("range(1, model.nbody)", "range(1, model.nbody - 3)"),
-        "test_gravity_holds_arm_still",
-        "do not hold",
-    ),
-    (
-        ("torque -= model", "torque -= 0.99 * model"),
-        "test_gravity_holds_arm_still",
-        "do not hold the arm",
-    ),
-    (
-        ("data = scratch_data(arm)", "data = arm.data"),
-        "test_gravity_matches_mujoco",
-        "changed arm.data",
-    ),
-]
-
-
-@pytest.mark.parametrize(("mutation", "test_name", "words"), MUTANTS, ids=lambda v: str(v)[:40])
-def test_graded_tests_catch_wrong_answers(mutation, test_name, words):
-    graded = _graded_module()
-    test = getattr(graded, test_name)
-    arguments = {"warmup": _mutant(*mutation), "arm": labkit.load_arm("empty")}
-    wanted = {
-        name: arguments[name] for name in test.__code__.co_varnames[: test.__code__.co_argcount]
-    }
-    with pytest.raises(AssertionError) as caught:
-        test(**wanted)
-    assert words in str(caught.value)

@@ -49,13 +49,24 @@ def _importable_module(name: str) -> bool:
     return any(path.startswith(os.path.realpath(p) + os.sep) for p in prefixes)
 
 
+def _own_class(cls: type) -> bool:
+    """Whether ``cls`` is the graded test's own (the worker cannot import it)."""
+    return "<" in cls.__qualname__ or not _importable_module(cls.__module__)
+
+
 def _forwarded(obj) -> bool:
     """Whether ``obj`` stays in the grader and is called back: the test's own functions,
-    lambdas, closures, bound methods and partials (library functions are sent by name)."""
+    lambdas and closures, and partials and bound methods of them or of the test's own objects.
+    A library function travels by name, and a partial or bound method of one by value (its
+    arguments pickled like any other): a planning problem's collision check then runs in the
+    worker, not as thousands of calls back into the grader (PRM: 2,430 callbacks, 0.53 s
+    instead of 0.06 s, measured)."""
     if isinstance(obj, types.FunctionType):
         return "<" in obj.__qualname__ or not _importable_module(obj.__module__)
-    if isinstance(obj, types.MethodType | functools.partial):
-        return True
+    if isinstance(obj, functools.partial):
+        return _forwarded(obj.func)
+    if isinstance(obj, types.MethodType):
+        return _forwarded(obj.__func__) or _own_class(type(obj.__self__))
     return isinstance(obj, types.BuiltinMethodType) and not isinstance(
         getattr(obj, "__self__", None), types.ModuleType | type(None)
     )

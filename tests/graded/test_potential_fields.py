@@ -6,6 +6,13 @@ which the grader owns: the submission gets the state each millisecond and an
 arm of its own, returns a joint command, and the grader's own arm and
 :class:`labkit.reactive.ClearanceMonitor` measure where the robot went and how
 close it came to the obstacles. Every placement is fixed (no randomness).
+
+A test whose function relies on other functions of the submission (the
+controllers on the forces, ``descend_2d`` on ``field_2d``) checks those first
+with :func:`~labkit.grading.checks.prerequisite`, so a wrong force says "fix
+attractive_force first" instead of failing every controller for a reason it
+does not name. Closed loops are as short as the reference needs (its time to
+the goal is written next to each duration).
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ import pytest
 
 import labkit
 from labkit import reactive
-from labkit.grading.checks import fmt, returned_array
+from labkit.grading.checks import fmt, prerequisite, returned_array
 from labkit.world2d import Circle, Rect, World2D
 
 
@@ -38,6 +45,12 @@ def _u_rep(d, k, reach):
     return 0.0 if d > reach else k / 2 * (1 / d - 1 / reach) ** 2
 
 
+def _u_limits(q, lower, upper, k, reach):
+    return sum(
+        _u_rep(a, k, reach) + _u_rep(b, k, reach) for a, b in zip(q - lower, upper - q, strict=True)
+    )
+
+
 def _gradient(f, x, eps=1e-6):
     x = np.asarray(x, dtype=float)
     grad = np.zeros_like(x)
@@ -53,7 +66,11 @@ def _scalar(value, what: str, finite: bool = True) -> float:
     return float(array)
 
 
-# ---------------------------------------------------------- attractive
+def _close(got, expected, rtol) -> bool:
+    return bool(np.abs(got - expected).max() < rtol * max(1.0, np.abs(expected).max()))
+
+
+# ------------------------------------------- checks shared with dependants
 ATT_CASES = [  # (q, goal, gain, threshold)
     (np.array([0.3, -0.2]), np.array([1.0, 0.5]), 2.0, np.inf),
     (np.array([0.1, 0.2, 0.3]), np.array([0.0, 0.0, 0.0]), 5.0, 0.5),  # quadratic zone
@@ -62,55 +79,22 @@ ATT_CASES = [  # (q, goal, gain, threshold)
 ]
 
 
-@pytest.mark.points(1)
-@pytest.mark.time_limit(10)
-def test_attractive_potential(pf):
-    """attractive_potential: quadratic near the goal, conic beyond the threshold"""
-    for q, goal, k, switch in ATT_CASES:
-        got = _scalar(
-            pf.attractive_potential(q.copy(), goal.copy(), k, switch), "attractive_potential"
-        )
-        expected = _u_att(q, goal, k, switch)
-        zone = "quadratic" if np.linalg.norm(q - goal) <= switch else "conic"
-        assert abs(got - expected) < 1e-9 * max(1, abs(expected)), (
-            f"attractive_potential(q={fmt(q)}, goal={fmt(goal)}, gain={k}, threshold={switch}) "
-            f"should be {expected:.6g} (the {zone} part), got {got:.6g}"
-        )
-
-
-@pytest.mark.points(2)
-@pytest.mark.time_limit(10)
-def test_attractive_force_is_minus_gradient(pf):
-    """attractive_force equals -∇U_att (finite differences) and points at the goal"""
+def _check_attractive_force(pf) -> None:
     for q, goal, k, switch in ATT_CASES:
         got = returned_array(
             pf.attractive_force(q.copy(), goal.copy(), k, switch), "attractive_force", q.shape
         )
         expected = -_gradient(lambda x, g=goal, k=k, s=switch: _u_att(x, g, k, s), q)
-        error = np.abs(got - expected).max()
+        zone = "quadratic" if np.linalg.norm(q - goal) <= switch else "conic"
         hint = (
-            " The sign is flipped: the force must point towards the goal."
+            " The sign is flipped: the force must point towards the goal (it is minus the "
+            "gradient: down the potential)."
             if np.allclose(got, -expected, atol=1e-5)
-            else ""
+            else f" Revisit the gradient of the {zone} part."
         )
-        assert error < 1e-5, (
+        assert np.abs(got - expected).max() < 1e-5, (
             f"at q = {fmt(q)} (goal {fmt(goal)}, gain {k}, threshold {switch}) the force should be "
             f"-∇U = {fmt(expected)}, got {fmt(got)}.{hint}"
-        )
-
-
-# ----------------------------------------------------------- repulsive
-@pytest.mark.points(1)
-@pytest.mark.time_limit(10)
-def test_repulsive_potential(pf):
-    """repulsive_potential: ½k(1/D − 1/Q*)² inside the influence distance, 0 beyond"""
-    for d, k, reach in [(0.5, 1.0, 2.0), (0.05, 0.01, 0.2), (1.99, 3.0, 2.0), (2.5, 1.0, 2.0)]:
-        got = _scalar(pf.repulsive_potential(d, k, reach), "repulsive_potential")
-        expected = _u_rep(d, k, reach)
-        assert abs(got - expected) < 1e-9 * max(1.0, expected), (
-            f"repulsive_potential(distance={d}, gain={k}, influence={reach}) should be "
-            f"{expected:.6g}, got {got:.6g}"
-            + (" (beyond the influence distance it is 0)" if d > reach else "")
         )
 
 
@@ -123,10 +107,7 @@ def _repulsion_world() -> World2D:
     )
 
 
-@pytest.mark.points(2)
-@pytest.mark.time_limit(10)
-def test_repulsive_force_is_minus_gradient(pf):
-    """repulsive_force equals -∇U_rep near a disc and a box, points away, is 0 beyond Q*"""
+def _check_repulsive_force(pf) -> None:
     world = _repulsion_world()
     k, reach = 0.8, 1.5
     points = [(5.3, 5.4), (4.0, 6.6), (2.5, 4.1), (7.2, 3.6), (8.5, 1.5), (9.5, 9.0), (1.0, 1.0)]
@@ -152,16 +133,23 @@ def test_repulsive_force_is_minus_gradient(pf):
                 f"{where} the force {fmt(got)} does not point away from the obstacle "
                 f"(∇D = {fmt(g[0])})"
             )
-            error = np.abs(got - expected).max()
-            assert error < 1e-4 * max(1.0, np.abs(expected).max()), (
-                f"{where} the force should be -∇U = {fmt(expected)}, got {fmt(got)}"
+            if _close(got, expected, 1e-4):
+                continue
+            # the same direction but a size off by a power of D: the chain rule of 1/D
+            ratio = float(np.linalg.norm(got) / np.linalg.norm(expected))
+            power = math.log(ratio) / math.log(d[0]) if d[0] != 1 else 0.0
+            hint = (
+                f" Its size is off by a factor D^{round(power):d}: revisit the derivative "
+                "of 1/D (chain rule)."
+                if abs(power - round(power)) < 1e-3 and round(power) != 0
+                else ""
+            )
+            raise AssertionError(
+                f"{where} the force should be -∇U = {fmt(expected)}, got {fmt(got)}.{hint}"
             )
 
 
-@pytest.mark.points(1)
-@pytest.mark.time_limit(10)
-def test_field_2d(pf):
-    """field_2d sums the attraction and one repulsion per obstacle"""
+def _check_field_2d(pf) -> None:
     world = labkit.world2d.make_world("forest", seed=3)
     goal = world.goal
     gains = dict(attractive_gain=1.2, threshold=2.5, repulsive_gain=0.7, influence=1.2)
@@ -181,20 +169,138 @@ def test_field_2d(pf):
             return total
 
         expected = -_gradient(potential, p)
-        error = np.abs(got - expected).max()
-        assert error < 1e-4 * max(1.0, np.abs(expected).max()), (
+        assert _close(got, expected, 1e-4), (
             f"at p = {fmt(p)} in the forest world the total force should be {fmt(expected)}, "
-            f"got {fmt(got)}: add one repulsive force per obstacle within the influence distance"
+            f"got {fmt(got)}: it is the attraction plus one repulsion for every obstacle "
+            "(each obstacle of world.obstacles gives its own distance and gradient)"
         )
         checked += 1
 
 
+JOINT_LIMITS = (np.array([-1.0, -2.0, 0.0]), np.array([1.0, 0.5, 3.0]), 0.05, 0.3)
+
+
+def _check_joint_limit_force(pf) -> None:
+    lower, upper, k, reach = JOINT_LIMITS
+    for q in ([-0.9, 0.35, 1.5], [0.95, -1.95, 0.1], [0.0, -0.5, 2.8]):
+        q = np.array(q)
+        got = returned_array(
+            pf.joint_limit_force(q.copy(), lower.copy(), upper.copy(), k, reach),
+            "joint_limit_force",
+            (3,),
+        )
+        expected = -_gradient(lambda x: _u_limits(x, lower, upper, k, reach), q)
+        assert _close(got, expected, 1e-4), (
+            f"at q = {fmt(q)} (limits {fmt(lower)} … {fmt(upper)}, Q* = {reach}) the force should "
+            f"be {fmt(expected)}, got {fmt(got)}: push up from the lower limit, down from the upper"
+        )
+
+
+def _check_prediction(pf) -> None:
+    gradient = np.array([0.0, 0.6, 0.8])
+    for velocity, ttc in [(np.array([0, 0.3, 0.4]), 0.4 / 0.5), (np.array([0, -1.0, 0]), math.inf)]:
+        got = _scalar(
+            pf.time_to_collision(0.4, gradient, velocity), "time_to_collision", finite=False
+        )
+        ok = (math.isinf(got) and math.isinf(ttc)) or abs(got - ttc) < 1e-9
+        assert ok, (
+            f"an obstacle at D = 0.4 m moving with {fmt(velocity)} (∇D = {fmt(gradient)}) "
+            f"collides after {ttc:g} s, got {got:g}"
+        )
+    got = _scalar(
+        pf.predicted_distance(0.4, gradient, np.array([0, 0.3, 0.4]), 0.2), "predicted_distance"
+    )
+    assert abs(got - 0.3) < 1e-9, (
+        f"closing at 0.5 m/s, 0.2 s ahead D = 0.4 m becomes 0.3 m, got {got:g}"
+    )
+    got = _scalar(
+        pf.predicted_distance(0.4, gradient, np.array([0, -1.0, 0]), 0.2), "predicted_distance"
+    )
+    assert abs(got - 0.4) < 1e-9, f"a receding obstacle must not change the distance, got {got:g}"
+
+
+#: function -> (its test, the check); a dependant runs the check inside ``prerequisite``
+PREREQUISITES = {
+    "attractive_force": ("test_attractive_force_is_minus_gradient", _check_attractive_force),
+    "repulsive_force": ("test_repulsive_force_is_minus_gradient", _check_repulsive_force),
+    "field_2d": ("test_field_2d", _check_field_2d),
+    "joint_limit_force": ("test_joint_limit_force", _check_joint_limit_force),
+    "predicted_distance": ("test_time_to_collision_and_prediction", _check_prediction),
+}
+FORCES = ("attractive_force", "repulsive_force")
+WHOLE_BODY = (*FORCES, "joint_limit_force")
+
+
+def _needs(pf, *functions: str) -> None:
+    """Check the submission's own helpers that the function under test builds on."""
+    for name in functions:
+        test, check = PREREQUISITES[name]
+        with prerequisite(name, test):
+            check(pf)
+
+
+# ---------------------------------------------------------- attractive
 @pytest.mark.points(1)
-@pytest.mark.time_limit(20)
+@pytest.mark.time_limit(10)
+def test_attractive_potential(pf):
+    """attractive_potential: quadratic near the goal, conic beyond the threshold"""
+    for q, goal, k, switch in ATT_CASES:
+        got = _scalar(
+            pf.attractive_potential(q.copy(), goal.copy(), k, switch), "attractive_potential"
+        )
+        expected = _u_att(q, goal, k, switch)
+        zone = "quadratic" if np.linalg.norm(q - goal) <= switch else "conic"
+        assert abs(got - expected) < 1e-9 * max(1, abs(expected)), (
+            f"attractive_potential(q={fmt(q)}, goal={fmt(goal)}, gain={k}, threshold={switch}) "
+            f"should be {expected:.6g} (the {zone} part), got {got:.6g}"
+        )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_attractive_force_is_minus_gradient(pf):
+    """attractive_force equals -∇U_att (finite differences) and points at the goal"""
+    _check_attractive_force(pf)
+
+
+# ----------------------------------------------------------- repulsive
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_repulsive_potential(pf):
+    """repulsive_potential: ½k(1/D − 1/Q*)² inside the influence distance, 0 beyond"""
+    for d, k, reach in [(0.5, 1.0, 2.0), (0.05, 0.01, 0.2), (1.99, 3.0, 2.0), (2.5, 1.0, 2.0)]:
+        got = _scalar(pf.repulsive_potential(d, k, reach), "repulsive_potential")
+        expected = _u_rep(d, k, reach)
+        assert abs(got - expected) < 1e-9 * max(1.0, expected), (
+            f"repulsive_potential(distance={d}, gain={k}, influence={reach}) should be "
+            f"{expected:.6g}, got {got:.6g}"
+            + (" (beyond the influence distance the obstacle is ignored)" if d > reach else "")
+        )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_repulsive_force_is_minus_gradient(pf):
+    """repulsive_force equals -∇U_rep near a disc and a box, points away, is 0 beyond Q*"""
+    _check_repulsive_force(pf)
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_field_2d(pf):
+    """field_2d sums the attraction and one repulsion per obstacle"""
+    _needs(pf, *FORCES)
+    _check_field_2d(pf)
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
 def test_descend_2d(pf):
     """descend_2d reaches the goal around a disc, in steps no longer than max_move"""
+    _needs(pf, *FORCES, "field_2d")
     world = World2D((0, 0), (10, 10), [Circle((5.0, 5.3), 1.0, "disc")], "disc")
     start, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
+    gains = dict(attractive_gain=1.0, threshold=2.0, repulsive_gain=1.0, influence=1.0)
     path = returned_array(
         pf.descend_2d(
             world,
@@ -204,21 +310,32 @@ def test_descend_2d(pf):
             max_steps=3000,
             tolerance=0.05,
             max_move=0.1,
-            attractive_gain=1.0,
-            threshold=2.0,
-            repulsive_gain=1.0,
-            influence=1.0,
+            **gains,
         ),
         "descend_2d",
         (None, 2),
     )
     assert np.allclose(path[0], start), (
-        f"the path must start at the start {fmt(start)}, got {fmt(path[0])}"
+        f"the path must start at the start {fmt(start)}, got {fmt(path[0])} (if your loop "
+        "changes a point in place after storing it, every stored point changes with it)"
+    )
+    assert len(path) > 1, f"the path is the start only, {fmt(start)}: no step was taken"
+    # the first step follows the field (the grader's own, by finite differences), shortened
+    force = -_gradient(
+        lambda x: (
+            _u_att(x, goal, 1.0, 2.0)
+            + _u_rep(float(world.obstacles[0].distance_and_gradient(x[None])[0][0]), 1.0, 1.0)
+        ),
+        start,
+    )
+    first = 0.05 * force
+    first *= min(1.0, 0.1 / np.linalg.norm(first))
+    assert np.allclose(path[1] - path[0], first, atol=1e-6), (
+        f"the first step from {fmt(start)} should be step · F = {fmt(first)} (shortened to "
+        f"max_move if longer), got {fmt(path[1] - path[0])}"
     )
     steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    assert steps.size and steps.max() <= 0.1 + 1e-9, (
-        f"a step of {steps.max():.3g} is longer than max_move = 0.1"
-    )
+    assert steps.max() <= 0.1 + 1e-9, f"a step of {steps.max():.3g} is longer than max_move = 0.1"
     assert np.linalg.norm(path[-1] - goal) < 0.05, (
         f"the descent stopped at {fmt(path[-1])}, {np.linalg.norm(path[-1] - goal):.3f} from the goal "
         f"{fmt(goal)}, after {len(path) - 1} steps (tolerance 0.05)"
@@ -241,14 +358,18 @@ def test_project_onto_constraints(pf):
         )
         residual = np.abs(A @ got).max()
         assert residual < 1e-9, (
-            f"A F_proj should be 0 (the constraint holds), got {fmt(A @ got)} for A = {fmt(A)}"
+            f"for A = {fmt(A)} and F = {fmt(F)}, A F_proj should be 0 (the constraint holds), "
+            f"got {fmt(A @ got)}. The projection removes the part of F that the constraints "
+            "forbid — its component in the span of A's rows, measured with the metric those "
+            "rows define (they need not be orthonormal)."
         )
         # F - F_proj must lie in the row space of A: the closest admissible vector
         null = np.linalg.svd(A)[2][A.shape[0] :]
         off = np.abs(null @ (F - got)).max()
         assert off < 1e-9, (
-            "F_proj satisfies the constraint but is not the closest such vector to F: use "
-            "(I - Aᵀ(AAᵀ)⁻¹A) F"
+            f"for A = {fmt(A)} and F = {fmt(F)}, F_proj = {fmt(got)} satisfies the constraint but "
+            "is not the closest such vector to F: what you remove from F must be a combination "
+            "of A's rows (an orthogonal projection), nothing of the allowed motions"
         )
 
 
@@ -256,28 +377,8 @@ def test_project_onto_constraints(pf):
 @pytest.mark.time_limit(10)
 def test_joint_limit_force(pf):
     """joint_limit_force equals -∇ of a repulsive potential at each limit"""
-    lower, upper = np.array([-1.0, -2.0, 0.0]), np.array([1.0, 0.5, 3.0])
-    k, reach = 0.05, 0.3
-    for q in ([-0.9, 0.35, 1.5], [0.95, -1.95, 0.1], [0.0, -0.5, 2.8]):
-        q = np.array(q)
-        got = returned_array(
-            pf.joint_limit_force(q.copy(), lower.copy(), upper.copy(), k, reach),
-            "joint_limit_force",
-            (3,),
-        )
-
-        def potential(x):
-            return sum(
-                _u_rep(a, k, reach) + _u_rep(b, k, reach)
-                for a, b in zip(x - lower, upper - x, strict=True)
-            )
-
-        expected = -_gradient(potential, q)
-        error = np.abs(got - expected).max()
-        assert error < 1e-4 * max(1.0, np.abs(expected).max()), (
-            f"at q = {fmt(q)} (limits {fmt(lower)} … {fmt(upper)}, Q* = {reach}) the force should "
-            f"be {fmt(expected)}, got {fmt(got)}: push up from the lower limit, down from the upper"
-        )
+    _needs(pf, "repulsive_force")
+    _check_joint_limit_force(pf)
 
 
 @pytest.mark.points(1)
@@ -304,9 +405,9 @@ def test_point_forces_to_torques(pf):
             grader.point_jacobian(q, b, p).T @ f
             for b, p, f in zip(bodies, points, forces, strict=True)
         )
-        error = np.abs(got - expected).max()
-        assert error < 1e-8, (
-            f"at q = {fmt(q)} the torques should be {fmt(expected)}, got {fmt(got)}"
+        assert np.abs(got - expected).max() < 1e-8, (
+            f"at q = {fmt(q)} the torques should be {fmt(expected)}, got {fmt(got)}: each "
+            "force acts on the joints through the Jacobian of its own point (virtual work)"
         )
 
 
@@ -314,29 +415,13 @@ def test_point_forces_to_torques(pf):
 @pytest.mark.time_limit(10)
 def test_time_to_collision_and_prediction(pf):
     """time_to_collision and predicted_distance for approaching and receding obstacles"""
-    gradient = np.array([0.0, 0.6, 0.8])
-    for velocity, ttc in [(np.array([0, 0.3, 0.4]), 0.4 / 0.5), (np.array([0, -1.0, 0]), math.inf)]:
-        got = _scalar(
-            pf.time_to_collision(0.4, gradient, velocity), "time_to_collision", finite=False
-        )
-        ok = (math.isinf(got) and math.isinf(ttc)) or abs(got - ttc) < 1e-9
-        assert ok, (
-            f"an obstacle at D = 0.4 m moving with {fmt(velocity)} (∇D = {fmt(gradient)}) "
-            f"collides after {ttc:g} s, got {got:g}"
-        )
-    got = _scalar(
-        pf.predicted_distance(0.4, gradient, np.array([0, 0.3, 0.4]), 0.2), "predicted_distance"
-    )
-    assert abs(got - 0.3) < 1e-9, (
-        f"closing at 0.5 m/s, 0.2 s ahead D = 0.4 m becomes 0.3 m, got {got:g}"
-    )
-    got = _scalar(
-        pf.predicted_distance(0.4, gradient, np.array([0, -1.0, 0]), 0.2), "predicted_distance"
-    )
-    assert abs(got - 0.4) < 1e-9, f"a receding obstacle must not change the distance, got {got:g}"
+    _check_prediction(pf)
 
 
 # --------------------------------------------------------- closed loops
+# Time limits: isolated, a closed loop costs the reference ~0.5 s per simulated second on a quiet
+# machine and over 3 s per simulated second with a load of 7 on 2 cores (measured); the limits
+# allow 10 s per simulated second, at least 20 s: an endless loop is still stopped within 30 s.
 def _check_run(run: reactive.Run, what: str, clearance: bool = True, reach: bool = True) -> None:
     """Feedback on a run: collisions first, then the goal."""
     if clearance and run.min_clearance <= 0:
@@ -375,6 +460,9 @@ POINT_GAINS = dict(attractive_gain=30.0, threshold=0.15, repulsive_gain=0.005, i
 TORQUE_GAINS = dict(
     attractive_gain=600.0, threshold=0.15, repulsive_gain=0.1, influence=0.2, damping=10.0
 )
+# Reference time to the goal (tolerance 2 cm): velocity 1.35 s / 1.33 s, torque 0.82 s /
+# 0.76 s (visible / hidden ball), so the runs last 2.0 s and 1.5 s.
+POINT_SECONDS = {"velocity": 2.0, "torque": 1.5}
 
 
 def _point_obstacle_run(pf, mode: str, offset) -> tuple[reactive.Run, np.ndarray]:
@@ -396,44 +484,116 @@ def _point_obstacle_run(pf, mode: str, offset) -> tuple[reactive.Run, np.ndarray
             return command(student, q, qd, goal.copy(), points.copy(), **TORQUE_GAINS)
 
     run = reactive.simulate(
-        sim, controller, 3.0, goal, mode=mode, obstacles=["ball"], tolerance=0.02
+        sim, controller, POINT_SECONDS[mode], goal, mode=mode, obstacles=["ball"], tolerance=0.02
     )
     return run, ball
 
 
+def _check_torque_terms(pf) -> None:
+    """The two terms a torque command adds to the field, judged at the goal with no obstacle
+    in reach (the field is then zero): gravity compensation at rest, damping in motion.
+
+    Measured in the closed loop of the visible test: without g(q) the hand sags 4–5 cm below
+    the goal (mean vertical error −49 mm over 1.0–1.5 s, never within the 2 cm tolerance);
+    without damping the arm still moves at 0.5 rad/s one second in (the reference 0.13)
+    and settles only through the simulated joints' own friction, 0.7 s later.
+    """
+    grader = labkit.load_arm("empty", actuation="torque")
+    student = labkit.load_arm("empty", actuation="torque")
+    q = grader.home + np.array([0.2, 0.1, -0.1, -0.2, 0.1, 0.2, -0.1])
+    x = grader.fk(q)[0]
+    far = (x + np.array([0.0, 0.0, 1.0]))[None]  # 1 m away, beyond the influence distance
+    command = _command(pf.torque_controller, "torque_controller")
+    gravity = grader.gravity_torques(q)
+    at_rest = command(student, q.copy(), np.zeros(7), x.copy(), far.copy(), **TORQUE_GAINS)
+    where = (
+        f"with the end effector at its goal, no obstacle within reach and the arm at rest "
+        f"(q = {fmt(q, 3)})"
+    )
+    if not _close(at_rest, gravity, 1e-6):
+        if np.abs(at_rest).max() < 0.05 * np.abs(gravity).max():
+            hint = (
+                "the command is (almost) zero, so nothing holds the arm up against gravity: "
+                "without gravity compensation the arm sags below the goal (4–5 cm in the "
+                "closed loop)"
+            )
+        elif _close(at_rest, -gravity, 1e-6):
+            hint = (
+                "the gravity term has the wrong sign: it pulls the arm down instead of holding it"
+            )
+        else:
+            hint = "the arm must be held up against gravity (arm.gravity_torques), nothing more"
+        raise AssertionError(
+            f"{where} the torques should be the gravity torques {fmt(gravity, 3)} N m, got "
+            f"{fmt(at_rest, 3)}: {hint}"
+        )
+    qd = np.array([0.3, -0.2, 0.25, 0.3, -0.3, 0.2, 0.4])
+    moving = command(student, q.copy(), qd.copy(), x.copy(), far.copy(), **TORQUE_GAINS)
+    change = moving - at_rest
+    expected = -TORQUE_GAINS["damping"] * qd
+    if not _close(change, expected, 1e-6):
+        if np.abs(change).max() < 1e-9:
+            hint = (
+                "the command does not change with the joint velocities: the damping is missing, "
+                "and without it the potential is an undamped spring that keeps the arm swinging"
+            )
+        elif np.dot(change, qd) > 0:
+            hint = (
+                "the damping pushes along the motion and feeds energy in: damping must oppose "
+                "the velocity"
+            )
+        else:
+            hint = "the damping term must oppose the motion, in proportion to each joint's velocity"
+        raise AssertionError(
+            f"{where.replace('at rest', 'moving')} with q̇ = {fmt(qd, 2)} rad/s and "
+            f"damping = {TORQUE_GAINS['damping']:g}, the torques should change by "
+            f"{fmt(expected, 3)} N m from those at rest, got {fmt(change, 3)}: {hint}"
+        )
+
+
 @pytest.mark.points(3)
-@pytest.mark.time_limit(40)
+@pytest.mark.time_limit(20)
 def test_velocity_controller_point_obstacle(pf):
     """velocity mode: the end effector reaches the goal past a point obstacle without touching it"""
-    run, ball = _point_obstacle_run(pf, "velocity", [0.0, 0.0, -0.03])
+    _needs(pf, *FORCES)
+    run, ball = _point_obstacle_run(pf, "velocity", [0.0, 0.0, -0.03])  # reference clears 20 mm
     _check_run(run, "velocity_controller with a ball below the straight line")
 
 
 @pytest.mark.points(3)
-@pytest.mark.time_limit(40)
+@pytest.mark.time_limit(20)
 def test_torque_controller_point_obstacle(pf):
     """torque mode (gravity compensation + damping): goal reached past a point obstacle"""
-    run, ball = _point_obstacle_run(pf, "torque", [0.0, 0.0, -0.03])
-    speed = np.linalg.norm(np.diff(run.q[-200:], axis=0), axis=1).max() / run.dt
+    _needs(pf, *FORCES)
+    _check_torque_terms(pf)
+    run, ball = _point_obstacle_run(pf, "torque", [0.0, 0.0, -0.03])  # reference clears 18 mm
     _check_run(run, "torque_controller with a ball below the straight line")
-    assert speed < 0.05, (
-        f"at the goal the arm still moves (joint speed up to {speed:.2f} rad/s in the last 0.2 s): "
-        "is the damping missing?"
+    # the reference moves at most 0.039 rad/s over the last 0.2 s of the 1.5 s run; an undamped
+    # arm still 0.38-0.50 rad/s over 1.0-1.5 s (the static check above names it first)
+    speed = np.linalg.norm(np.diff(run.q[-200:], axis=0), axis=1).max() / run.dt
+    assert speed < 0.15, (
+        f"at the goal the arm still moves (joint speed up to {speed:.2f} rad/s in the last "
+        "0.2 s): it should come to rest there"
     )
 
 
 @pytest.mark.points(1)
 @pytest.mark.visibility("hidden")
-@pytest.mark.time_limit(40)
+@pytest.mark.time_limit(30)
 def test_point_obstacle_hidden(pf):
     """velocity and torque mode with the ball placed elsewhere"""
-    run, _ = _point_obstacle_run(pf, "velocity", [0.04, 0.0, -0.04])
+    _needs(pf, *FORCES)
+    run, _ = _point_obstacle_run(pf, "velocity", [0.04, 0.0, -0.04])  # reference clears 50 mm
     _check_run(run, "velocity_controller with a ball in front of the straight line")
-    run, _ = _point_obstacle_run(pf, "torque", [0.04, 0.0, -0.04])
+    _check_torque_terms(pf)
+    run, _ = _point_obstacle_run(pf, "torque", [0.04, 0.0, -0.04])  # reference clears 43 mm
     _check_run(run, "torque_controller with a ball in front of the straight line")
 
 
 BOX_GAINS = dict(attractive_gain=30.0, threshold=0.15, repulsive_gain=0.001, influence=0.1)
+# the reference is within 59 mm of the target after 0.75 s and stays there (it stops where the
+# wall's repulsion balances the attraction, ~49 mm inside the face)
+BOX_SECONDS = 1.5
 
 
 def _box_runs(pf, lower_offset, upper_offset, goal_offsets):
@@ -448,7 +608,7 @@ def _box_runs(pf, lower_offset, upper_offset, goal_offsets):
         def controller(t, q, qd, goal=goal):
             return command(student, q, goal.copy(), lower.copy(), upper.copy(), **BOX_GAINS)
 
-        run = reactive.simulate(sim, controller, 2.0, goal, obstacles=["floor"])
+        run = reactive.simulate(sim, controller, BOX_SECONDS, goal, obstacles=["floor"])
         margin = np.minimum(run.ee - lower, upper - run.ee)
         k = int(np.argmin(margin.min(axis=1)))
         assert margin.min() > 0, (
@@ -457,24 +617,28 @@ def _box_runs(pf, lower_offset, upper_offset, goal_offsets):
         )
         target = np.clip(goal, lower, upper)
         miss = np.linalg.norm(run.ee[-1] - target)
-        assert miss < 0.06, (
+        # reference 48.7, 58.8 and 49.1 mm (visible, visible, hidden); an arm that stays where
+        # it starts is 150, 173 and 112 mm away
+        assert miss < 0.08, (
             f"with the goal {fmt(goal)} the end effector should end near {fmt(target)}, the box point "
             f"closest to the goal, but ended at {fmt(run.ee[-1])} ({miss:.3f} m away)"
         )
 
 
 @pytest.mark.points(3)
-@pytest.mark.time_limit(40)
+@pytest.mark.time_limit(30)
 def test_box_controller(pf):
     """the end effector never leaves the box and ends at the wall nearest to a goal outside"""
+    _needs(pf, *FORCES)
     _box_runs(pf, [-0.15, -0.15, -0.15], [0.15, 0.15, 0.1], [[0, 0.25, 0], [0.1, -0.1, 0.2]])
 
 
 @pytest.mark.points(1)
 @pytest.mark.visibility("hidden")
-@pytest.mark.time_limit(40)
+@pytest.mark.time_limit(20)
 def test_box_controller_hidden(pf):
     """box_controller with another box and a goal below it"""
+    _needs(pf, *FORCES)
     _box_runs(pf, [-0.1, -0.2, -0.1], [0.2, 0.1, 0.15], [[0.05, 0.0, -0.3]])
 
 
@@ -524,23 +688,123 @@ def _table_run(
     )
 
 
-@pytest.mark.points(3)
-@pytest.mark.time_limit(40)
+def _whole_body_parts(arm, q, goal, names, gains) -> dict[str, np.ndarray]:
+    """The grader's own terms of the whole-body command (by finite differences of its
+    potentials): the attraction, the repulsion of every pair at its own point, the same
+    repulsion through the end effector's Jacobian, and the joint-limit term."""
+    near = reactive.closest_points(arm, q, names, gains["influence"])
+    k, reach = gains["repulsive_gain"], gains["influence"]
+    pull = -_gradient(
+        lambda x: _u_att(x, goal, gains["attractive_gain"], gains["threshold"]), near.ee
+    )
+    own, at_hand, hand = np.zeros(7), np.zeros(7), np.zeros(7)
+    for d, g, jac, geom in zip(
+        near.distance, near.gradient, near.jacobian, near.robot_geom, strict=True
+    ):
+        eps = 1e-6 * max(d, 1e-3)
+        push = -(_u_rep(d + eps, k, reach) - _u_rep(d - eps, k, reach)) / (2 * eps) * g
+        own += jac.T @ push
+        at_hand += near.ee_jacobian.T @ push
+        if geom.startswith(("hand", "left_finger", "right_finger")):
+            hand += jac.T @ push
+    limits = -_gradient(
+        lambda x: _u_limits(
+            x, arm.lower, arm.upper, gains["joint_limit_gain"], gains["joint_limit_influence"]
+        ),
+        q,
+    )
+    return dict(
+        attraction=near.ee_jacobian.T @ pull,
+        own=own,
+        at_hand=at_hand,
+        hand=hand,
+        limits=limits,
+        near=near,
+    )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(30)
 def test_table_a_to_b(pf):
     """from A to B just above the table without touching it"""
-    run = _table_run(pf, (0.5, -0.3, 0.34), (0.5, 0.3, 0.34))
+    _needs(pf, *WHOLE_BODY)
+    # reference: time to the goal 0.26 s and 1.52 s, clearance 63 mm and 78 mm
+    run = _table_run(pf, (0.5, -0.3, 0.34), (0.5, 0.3, 0.34), duration=1.0)
     _check_run(run, "A = (0.5, -0.3, 0.34) to B = (0.5, 0.3, 0.34) above the table")
-    run = _table_run(pf, (0.4, 0.25, 0.35), (0.75, -0.2, 0.33))
+    run = _table_run(pf, (0.4, 0.25, 0.35), (0.75, -0.2, 0.33), duration=2.0)
     _check_run(run, "A = (0.4, 0.25, 0.35) to B = (0.75, -0.2, 0.33) above the table")
 
 
 @pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_whole_body_every_link(pf):
+    """whole body: each link's closest point is repelled through its own Jacobian"""
+    _needs(pf, *WHOLE_BODY)
+    names = ["table", "ball_0"]
+    # 1: a ball over the forearm, the hand 15+ cm from everything; 2: the ball over the forearm
+    # and the hand just above the table. Joint 7 is 0.1 rad from its upper limit in both.
+    for ee, centre in [
+        ((0.45, 0.0, 0.55), (0.12, 0.0, 0.86)),
+        ((0.45, 0.1, 0.36), (0.15, 0.1, 0.78)),
+    ]:
+        balls = [labkit.Sphere(centre, 0.05, name="ball_0")]
+        grader = labkit.load_arm("table", obstacles=balls)
+        student = labkit.load_arm("table", obstacles=balls)
+        q = reactive.inverse_kinematics(grader, np.array(ee))
+        q[6] = grader.upper[6] - 0.1
+        goal = np.array(ee) + np.array([0.0, 0.2, 0.0])
+        got = returned_array(
+            pf.whole_body_controller(student, q.copy(), goal.copy(), list(names), **WHOLE_GAINS),
+            "whole_body_controller",
+            (7,),
+        )
+        parts = _whole_body_parts(grader, q, goal, names, WHOLE_GAINS)
+        near = parts.pop("near")
+        expected = parts["attraction"] + parts["own"] + parts["limits"]
+        # relative error of the reference 2e-10 and 1e-11 (finite differences); an end-effector
+        # -only field is off by 1.0-3.7, one without the joint-limit term by 0.45 and 0.0096
+        if _close(got, expected, 1e-5):
+            continue
+        pairs = ", ".join(
+            f"{r}–{o} {d * 1000:.0f} mm"
+            for r, o, d in zip(near.robot_geom, near.obstacle_geom, near.distance, strict=True)
+        )
+        where = (
+            f"with the ball at {fmt(centre)} over the forearm and the end effector at {fmt(ee)} "
+            f"(pairs within Q* = {WHOLE_GAINS['influence']} m: {pairs})"
+        )
+        attraction, limits = parts["attraction"], parts["limits"]
+        if _close(got, attraction + parts["at_hand"] + limits, 1e-5) or _close(
+            got, attraction + parts["hand"] + limits, 1e-5
+        ):
+            hint = (
+                "only the end effector is repelled: the forearm's closest point to the ball must "
+                "be pushed away too, each pair's force acting at its own robot point through that "
+                "point's Jacobian"
+            )
+        elif _close(got, attraction + parts["own"], 1e-5):
+            hint = "the joint-limit term is missing (joint 7 is 0.1 rad from its upper limit)"
+        elif _close(got, attraction + limits, 1e-5):
+            hint = "no obstacle is repelled at all"
+        else:
+            hint = (
+                "it is the attraction at the end effector, one repulsion at the robot point of "
+                "every pair that closest_points finds, and the joint-limit term"
+            )
+        raise AssertionError(
+            f"{where} the command should be {fmt(expected)} rad/s, got {fmt(got)}: {hint}"
+        )
+
+
+@pytest.mark.points(2)
 @pytest.mark.visibility("hidden")
-@pytest.mark.time_limit(40)
+@pytest.mark.time_limit(20)
 def test_table_goal_inside_table(pf):
     """a goal inside the table: the arm stops above it and never touches it"""
+    _needs(pf, *WHOLE_BODY)
     goal = np.array([0.6, 0.0, 0.24])
-    run = _table_run(pf, (0.6, 0.0, 0.45), goal, gains=WHOLE_GAINS)
+    # reference: clears the table by 25 mm and ends 3.5 mm (in x, y) from the goal after 1.5 s
+    run = _table_run(pf, (0.6, 0.0, 0.45), goal, gains=WHOLE_GAINS, duration=1.5)
     _check_run(run, "a goal inside the table", reach=False)
     miss = np.linalg.norm(run.ee[-1, :2] - goal[:2])
     assert miss < 0.06, (
@@ -548,16 +812,17 @@ def test_table_goal_inside_table(pf):
     )
 
 
-@pytest.mark.points(3)
-@pytest.mark.time_limit(40)
+@pytest.mark.points(2)
+@pytest.mark.time_limit(30)
 def test_whole_body_ball_and_table(pf):
     """whole body: every link keeps clear of a ball and the table on the way from A to B"""
+    _needs(pf, *WHOLE_BODY)
     balls = [labkit.Sphere((0.45, 0.0, 0.55), 0.05, name="ball_0")]
     run = _table_run(
         pf,
         (0.45, -0.3, 0.4),
         (0.45, 0.3, 0.4),
-        duration=3.0,
+        duration=3.0,  # the reference takes 2.81 s to the goal and clears 65 mm
         obstacles=balls,
         gains=WHOLE_GAINS,
         names=("table", "ball_0"),
@@ -567,9 +832,10 @@ def test_whole_body_ball_and_table(pf):
 
 @pytest.mark.points(2)
 @pytest.mark.visibility("hidden")
-@pytest.mark.time_limit(40)
+@pytest.mark.time_limit(30)
 def test_whole_body_hidden(pf):
     """whole body with two balls, one at the elbow's height"""
+    _needs(pf, *WHOLE_BODY)
     balls = [
         labkit.Sphere((0.2, 0.0, 0.75), 0.06, name="ball_0"),
         labkit.Sphere((0.6, 0.0, 0.45), 0.05, name="ball_1"),
@@ -588,6 +854,7 @@ def test_whole_body_hidden(pf):
 
 
 MOVING_HORIZON = 0.2
+MOVING = (*WHOLE_BODY, "predicted_distance")
 
 
 def _ball_path(hold, offset, direction, speed: float = 2.0) -> reactive.SinusoidPath:
@@ -605,7 +872,9 @@ def _ball_path(hold, offset, direction, speed: float = 2.0) -> reactive.Sinusoid
     )
 
 
-def _moving_run(pf, hold, offset, direction, horizon: float = MOVING_HORIZON) -> reactive.Run:
+def _moving_run(
+    pf, hold, offset, direction, horizon: float = MOVING_HORIZON, seconds: float = 3.0
+) -> reactive.Run:
     """The arm holds ``hold`` while a ball flies through; the loop enforces the Franka's
     acceleration limits (:data:`labkit.reactive.ACCELERATION_LIMITS`)."""
     hold = np.array(hold, dtype=float)
@@ -628,7 +897,7 @@ def _moving_run(pf, hold, offset, direction, horizon: float = MOVING_HORIZON) ->
     return reactive.simulate(
         sim,
         controller,
-        3.0,
+        seconds,
         hold,
         q0=q0,
         path=path,
@@ -639,14 +908,15 @@ def _moving_run(pf, hold, offset, direction, horizon: float = MOVING_HORIZON) ->
 
 
 VISIBLE_BALL = dict(hold=(0.45, 0.0, 0.45), offset=(0.0, 0.0, 0.0), direction=(0.0, 1.0, 0.0))
-HIDDEN_BALL = dict(hold=(0.5, -0.1, 0.42), offset=(0.0, 0.0, 0.02), direction=(0.0, -1.0, 0.0))
+MOVING_SECONDS = 2.0  # the reference is back within 5 cm of the hold for good after 1.41 s
 
 
 @pytest.mark.points(3)
-@pytest.mark.time_limit(40)
+@pytest.mark.time_limit(20)
 def test_moving_obstacle(pf):
     """a ball thrown at 2 m/s through the end effector: the arm dodges it in time and comes back"""
-    run = _moving_run(pf, **VISIBLE_BALL)
+    _needs(pf, *MOVING)
+    run = _moving_run(pf, **VISIBLE_BALL, seconds=MOVING_SECONDS)  # reference clears 168 mm
     _check_run(
         run,
         f"a ball flying through the end effector at 2 m/s (horizon {MOVING_HORIZON} s; "
@@ -655,23 +925,29 @@ def test_moving_obstacle(pf):
 
 
 @pytest.mark.points(1)
-@pytest.mark.time_limit(60)
+@pytest.mark.time_limit(20)
 def test_moving_obstacle_velocity_matters(pf):
     """the same ball with horizon = 0 (distance only): the arm comes much closer"""
-    ahead = _moving_run(pf, **VISIBLE_BALL)
-    blind = _moving_run(pf, **VISIBLE_BALL, horizon=0.0)
+    _needs(pf, *MOVING)
+    # the ball passes the hand at ~0.52 s; the blind run's closest approach is at 0.54 s
+    ahead = _moving_run(pf, **VISIBLE_BALL, seconds=1.0)
+    blind = _moving_run(pf, **VISIBLE_BALL, horizon=0.0, seconds=1.0)
+    # reference: blind −28 mm, ahead +168 mm; the threshold asks for 30 mm of the 196 mm
     assert blind.min_clearance < ahead.min_clearance - 0.03, (
         f"with horizon = 0 the field should see the distance only and let the ball come much "
         f"closer than with horizon = {MOVING_HORIZON} s, but the clearances are "
         f"{blind.min_clearance * 1000:.0f} mm and {ahead.min_clearance * 1000:.0f} mm: does "
-        "the horizon change the field (predicted_distance for the moving obstacle's pairs)?"
+        "the horizon change the field (the predicted gap in place of the distance, for the "
+        "moving obstacle's pairs)?"
     )
 
 
 @pytest.mark.points(2)
 @pytest.mark.visibility("hidden")
-@pytest.mark.time_limit(40)
+@pytest.mark.time_limit(20)
 def test_moving_obstacle_hidden(pf):
     """the ball from the other side, just above another hold position"""
-    run = _moving_run(pf, **HIDDEN_BALL)
+    _needs(pf, *MOVING)
+    ball = dict(hold=(0.5, -0.1, 0.42), offset=(0.0, 0.0, 0.02), direction=(0.0, -1.0, 0.0))
+    run = _moving_run(pf, **ball, seconds=MOVING_SECONDS)  # reference clears 139 mm
     _check_run(run, "a ball flying from +y past the end effector, 2 cm above it, at 2 m/s")
