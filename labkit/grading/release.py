@@ -34,6 +34,7 @@ from labkit.grading.stubs import (
     write_exercises,
 )
 from labkit.submission import ROOT
+from labkit.topics import TOPICS
 
 __all__ = [
     "EXERCISE_HEADER",
@@ -221,9 +222,10 @@ def student_readme(bundle: Path, topics: list[str]) -> str:
         f"- `{p.name}` — {_notebook_title(p)}"
         for p in sorted((bundle / "notebooks").glob("*.ipynb"))
     )
+    order = {entry.name: index for index, entry in enumerate(TOPICS)}
+    named = sorted((t for t in topics if t != "__init__"), key=lambda t: (order.get(t, 99), t))
     return template.format(
-        notebooks=notebooks or "(none)",
-        topics=", ".join(f"`{t}`" for t in topics if t != "__init__") or "none",
+        notebooks=notebooks or "(none)", topics=", ".join(f"`{t}`" for t in named) or "none"
     )
 
 
