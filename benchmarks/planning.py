@@ -68,8 +68,8 @@ if str(ROOT) not in sys.path:
 
 import labkit  # noqa: E402
 import solutions.planning as reference  # noqa: E402
-from labkit.arm import FrankaArm  # noqa: E402
 from labkit.planning import FRANKA_QUERIES, PlanningProblem, verify_path  # noqa: E402
+from labkit.robots.arm import FrankaArm  # noqa: E402
 
 try:
     from ompl import base as ob

@@ -1,7 +1,7 @@
 """Frames per second of a Franka video, shadows on vs off.
 
 Renders the same joint-space sweep of the arm in the cluttered table scene
-with :func:`labkit.render.render_trajectory` at 320×240 (``front`` camera),
+with :func:`labkit.viz.render.render_trajectory` at 320×240 (``front`` camera),
 once with shadows and reflections on and once with them off (the video
 default), and prints frames/s for each and their ratio. The renderer is
 created (and the OpenGL context initialised) before timing starts; its
@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 import labkit
-from labkit import render
+from labkit.viz import render
 
 __all__ = ["frames_per_second", "main"]
 

@@ -6,10 +6,11 @@ what a student is asked to write lives in ``exercises/`` (stubs) and
 ``solutions/`` (reference), reached through :func:`labkit.exercise`.
 """
 
-from labkit import _gl  # noqa: F401  (chooses the rendering backend before mujoco loads)
-from labkit.arm import FrankaArm, load_arm
-from labkit.models import Box, Capsule, Sphere
-from labkit.quadruped import Quadruped, load_quadruped
+# isort: off
+from labkit.viz import _gl  # noqa: F401  (chooses the rendering backend before mujoco loads)
+
+# isort: on
+from labkit.robots import Box, Capsule, FrankaArm, Quadruped, Sphere, load_arm, load_quadruped
 from labkit.submission import exercise
 
 

@@ -49,19 +49,19 @@ TOPICS: tuple[Topic, ...] = (
     Topic(
         "warmup",
         "00_getting_started",
-        library=("labkit.arm", "labkit.quadruped", "labkit.render"),
+        library=("labkit.robots.arm", "labkit.robots.quadruped", "labkit.viz.render"),
         benchmarks=("benchmarks/render.py",),
     ),
     Topic(
         "planning",
         "01_sampling_planning",
-        library=("labkit.planning", "labkit.planning_stats", "labkit.world2d", "labkit.plot"),
+        library=("labkit.planning", "labkit.planning.stats", "labkit.world2d", "labkit.viz.plot"),
         benchmarks=("benchmarks/planning.py", "benchmarks/collision.py"),
     ),
     Topic(
         "potential_fields",
         "02_potential_fields",
-        library=("labkit.reactive", "labkit.world2d", "labkit.plot", "labkit.widgets"),
+        library=("labkit.reactive", "labkit.world2d", "labkit.viz.plot", "labkit.viz.widgets"),
         benchmarks=("benchmarks/reactive.py",),
     ),
 )

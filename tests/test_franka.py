@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.models import SCENES
+from labkit.robots.scenes import SCENES
 
 # Published modified Denavit-Hartenberg rows (a_{i-1}, d_i, alpha_{i-1}) of the Panda.
 DH = [
@@ -56,7 +56,7 @@ def test_every_link_frame_matches_published_kinematics(arm):
     for _ in range(200):
         q = arm.random_configuration(rng)
         expected = published_frames(q)
-        for name, frame in zip(labkit.arm.LINK_NAMES, expected[:-1], strict=True):
+        for name, frame in zip(labkit.robots.arm.LINK_NAMES, expected[:-1], strict=True):
             pos, rot = arm.body_pose(q, name)
             assert np.linalg.norm(pos - frame[:3, 3]) < 1e-3, name
             assert np.allclose(rot, frame[:3, :3], atol=1e-6), name
@@ -75,7 +75,7 @@ def test_limits_match_the_real_robot(arm):
 
 
 def test_published_masses(arm):
-    masses = [arm.model.body(name).mass[0] for name in labkit.arm.LINK_NAMES]
+    masses = [arm.model.body(name).mass[0] for name in labkit.robots.arm.LINK_NAMES]
     np.testing.assert_allclose(
         masses, [4.970684, 0.646926, 3.228604, 3.587895, 1.225946, 1.666555, 0.735522, 0.73]
     )

@@ -354,7 +354,7 @@ def test_robots_pickle_compactly():
     robot = labkit.load_quadruped("flat")
     assert len(pickle.dumps(robot)) < 100_000
     assert np.array_equal(pickle.loads(pickle.dumps(robot)).data.qpos, robot.data.qpos)
-    assert importlib.util.find_spec("labkit._robot_pickle") is not None
+    assert importlib.util.find_spec("labkit.robots._pickle") is not None
 
 
 def test_the_grading_benchmark_runs():

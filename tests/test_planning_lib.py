@@ -10,8 +10,8 @@ from matplotlib.figure import Figure
 from scipy.spatial import cKDTree
 
 import labkit
-from labkit import plot
 from labkit.planning import Path, PlanningProblem, verify_path
+from labkit.viz import plot
 from labkit.world2d import WORLDS, Circle, Polygon, Rect, World2D, make_world
 
 

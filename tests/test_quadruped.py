@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.models import SCENES
-from labkit.quadruped import JOINT_NAMES, LEG_NAMES, STAND_POSE
+from labkit.robots.quadruped import JOINT_NAMES, LEG_NAMES, STAND_POSE
+from labkit.robots.scenes import SCENES
 
 HIP_OFFSET = np.array([0.30, 0.10, 0.0])  # HAA axis from the base centre (LF; mirrored)
 THIGH = 0.285  # HFE to KFE

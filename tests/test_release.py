@@ -246,7 +246,7 @@ PLANTED = '''\
 import numpy as np
 import pytest
 
-from labkit.models import Box, Sphere
+from labkit.robots.scenes import Box, Sphere
 from labkit.planning import Path
 
 SHARED = 3

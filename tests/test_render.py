@@ -1,4 +1,4 @@
-"""Tests of labkit.render and the OpenGL backend choice (labkit._gl).
+"""Tests of labkit.viz.render and the OpenGL backend choice (labkit.viz._gl).
 
 Small images (160×120) and short videos keep the file fast on one CPU core.
 """
@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit import _gl, render
-from labkit.models import QUADRUPED_XML, SCENES, scene_spec
+from labkit.robots.scenes import QUADRUPED_XML, SCENES, scene_spec
+from labkit.viz import _gl, render
 
 W, H = 160, 120
 ALL_SCENES = [(robot, scene) for robot, scenes in SCENES.items() for scene in scenes]
@@ -116,7 +116,7 @@ def test_missing_libraries_give_install_advice():
             real_init(self, name, *args, **kwargs)
         ctypes.CDLL.__init__ = fake_init
         import labkit
-        from labkit import render
+        from labkit.viz import render
         print("BACKEND", render.backend())
         try:
             render.render_frame(labkit.load_arm(), width=64, height=48)
@@ -143,7 +143,7 @@ def test_mujoco_imported_before_labkit_still_renders_headless():
         from mujoco.rendering.classic import gl_context
         before = gl_context.GLContext.__module__
         import labkit
-        from labkit import render
+        from labkit.viz import render
         image = render.render_frame(labkit.load_arm(), width=64, height=48, shadows=False)
         print("RESULT", before, render.backend(), image.std() > 5)
         """,
@@ -340,9 +340,11 @@ def test_save_video_gif(tmp_path: Path):
 
 def test_save_video_mp4(tmp_path: Path, monkeypatch):
     frames = np.zeros((4, H, W, 3), dtype=np.uint8)
-    if render._ffmpeg() is not None:
+    from labkit.viz import media
+
+    if media._ffmpeg() is not None:
         assert render.save_video(frames, tmp_path / "clip.mp4").stat().st_size > 0
-    monkeypatch.setattr(render, "_ffmpeg", lambda: None)
+    monkeypatch.setattr(media, "_ffmpeg", lambda: None)
     with pytest.raises(RuntimeError, match="ffmpeg.*apt-get install ffmpeg.*gif"):
         render.save_video(frames, tmp_path / "clip.mp4")
     with pytest.raises(ValueError, match=r"\.mp4 or \.gif"):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.robot import Robot
+from labkit.robots.base import Robot
 
 
 @pytest.fixture(scope="module", params=["arm", "quadruped"])

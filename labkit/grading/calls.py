@@ -2,7 +2,7 @@
 
 Functions the graded test passes (lambdas, closures, bound methods) are not
 sent: the worker gets a number by which it calls them back. Robots — any
-object whose class sets ``_compact_pickle`` (see :mod:`labkit._robot_pickle`)
+object whose class sets ``_compact_pickle`` (see :mod:`labkit.robots._pickle`)
 — are sent once per worker as their load recipe and then only as their state.
 Arrays, numbers, strings and robots take a fast path (the C pickler). The
 grader knows no topic's classes: robots and return types bring their own
@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from labkit import _robot_pickle
 from labkit.grading import wire
 from labkit.grading.proxies import RemoteObject
 from labkit.grading.sandbox import WorkerProcess, site_folders
+from labkit.robots import _pickle as _robot_pickle
 
 __all__ = ["Call", "robot_token"]
 

@@ -12,7 +12,7 @@ memory, flooding its output — can touch how the grader scores.
   bound methods) are not sent: the worker gets a stub that calls back into
   the grader. Robots (any class with ``_compact_pickle``: the arm, the
   quadruped) are sent once per worker and from then on only as their state
-  (``labkit._robot_pickle``), so a call with an arm costs well under a
+  (``labkit.robots._pickle``), so a call with an arm costs well under a
   millisecond.
 - **Results** come back in the safe encoding of :mod:`labkit.grading.wire`
   (plain values and numeric arrays, never pickle). So do side effects on the

@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from labkit import _robot_pickle
 from labkit.grading import wire
 from labkit.grading.calls import Call, robot_token
 from labkit.grading.feedback import StudentException, describe_exit
 from labkit.grading.proxies import ProxyModule, RemoteObject
 from labkit.grading.sandbox import DEFAULT_MEMORY_LIMIT, Staging, WorkerProcess
+from labkit.robots import _pickle as _robot_pickle
 from labkit.submission import ROOT, GraderInterrupt, SubmissionError, topics
 
 __all__ = ["Session", "WorkerDied"]

@@ -24,7 +24,7 @@ It answers requests (pickled, from the grader) one at a time:
 - ``("seed", n)`` seeds numpy's legacy global generator and ``random`` (sent before each
   test, no answer), so that code using them gets the same numbers every run.
 
-Robots (:class:`~labkit.FrankaArm`, :class:`~labkit.Quadruped`) arrive as a
+Robots (any class with ``_compact_pickle``: the arm, the quadruped) arrive as a
 cache token plus their state; the worker keeps one copy per token.
 """
 
@@ -183,7 +183,7 @@ class _Worker:
     def robot(self, token: int, build, saved: dict, added: dict):
         import numpy as np
 
-        from labkit import _robot_pickle
+        from labkit.robots import _pickle as _robot_pickle
 
         if saved is not None and isinstance(saved["vector"], bytes):
             saved = {**saved, "vector": np.frombuffer(saved["vector"], dtype=float).copy()}
@@ -381,7 +381,7 @@ def _snapshot(args: tuple, kwargs: dict) -> dict:
     """Copies of the array arguments and the states of the robot arguments, by slot."""
     import numpy as np
 
-    from labkit import _robot_pickle
+    from labkit.robots import _pickle as _robot_pickle
 
     saved = {}
     for slot, value in _slots(args, kwargs):
@@ -397,7 +397,7 @@ def _effects(before: dict, args: tuple, kwargs: dict) -> list:
     the arguments the call changed (a slot is a position or a keyword)."""
     import numpy as np
 
-    from labkit import _robot_pickle
+    from labkit.robots import _pickle as _robot_pickle
 
     changed = []
     for slot, value in _slots(args, kwargs):

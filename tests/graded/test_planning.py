@@ -383,7 +383,7 @@ def test_rrt_connect_franka(planning):
 @pytest.mark.time_limit(10)
 def test_rrt_connect_franka_other_scene(planning):
     """rrt_connect plans for the Franka past a fence and a lamp"""
-    from labkit.models import Box, Sphere  # this scene is known to the hidden test only
+    from labkit.robots.scenes import Box, Sphere  # this scene is known to the hidden test only
 
     _steer_first(planning)
     obstacles = [

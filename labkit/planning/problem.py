@@ -7,57 +7,31 @@ when ``lower <= q <= upper`` and it is collision-free. A straight segment
 configurations ``q(k / n)``, ``k = 0..n`` with ``n = ceil(‖q_b - q_a‖ / resolution)``
 are (so consecutive checks are at most ``resolution`` apart, Euclidean).
 
-Student planners return a :class:`Path`; the grader calls :func:`verify_path`,
-which re-checks the path at a finer resolution than the planner used.
+Student planners return a :class:`~labkit.planning.path.Path`; the grader
+calls :func:`~labkit.planning.verify.verify_path`, which re-checks the path at a
+finer resolution than the planner used.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from functools import lru_cache, partial
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from labkit.returns import register_return_type
 from labkit.validation import as_configuration, as_configurations
 
 if TYPE_CHECKING:
-    from labkit.arm import FrankaArm
+    from labkit.robots.arm import FrankaArm
     from labkit.world2d import World2D
 
-__all__ = [
-    "FRANKA_QUERIES",
-    "PlanningProblem",
-    "Path",
-    "franka_problem",
-    "planner_problems",
-    "verify_path",
-]
-
-#: start and goal joint angles of the Franka notebook problems, per scene
-FRANKA_QUERIES: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
-    # from beside the pillar (hand down) to its other side, between the boxes and balls
-    "table_clutter": (
-        (0.158, -0.083, 0.165, -2.08, 0.015, 1.999, 1.102),
-        (1.291, -0.731, -1.318, -2.042, -0.719, 1.761, 2.574),
-    ),
-    # from the lower compartment of the shelf to the middle one, hand pointing in
-    "shelf": (
-        (-0.126, -0.284, -0.049, -2.264, 2.724, 2.701, 1.153),
-        (0.07, -0.06, 0.007, -1.563, -0.849, 3.039, 0.062),
-    ),
-    # from in front of the wall (hand down) to reaching through its window
-    "narrow_passage": (
-        (-0.186, -0.639, -0.524, -2.271, -0.305, 1.693, 0.204),
-        (-0.672, -0.49, 0.63, -2.243, 2.819, 2.834, 1.376),
-    ),
-}
+__all__ = ["PlanningProblem", "format_q"]
 
 
-def _fmt(q: np.ndarray) -> str:
+def format_q(q: np.ndarray) -> str:
+    """A configuration, short, for messages."""
     return np.array2string(np.asarray(q, dtype=float), precision=3, separator=", ")
 
 
@@ -142,7 +116,9 @@ class PlanningProblem:
                 f"{self.lower.shape} and {self.upper.shape}"
             )
         if not np.all(self.upper > self.lower):
-            raise ValueError(f"need upper > lower, got {_fmt(self.lower)} and {_fmt(self.upper)}")
+            raise ValueError(
+                f"need upper > lower, got {format_q(self.lower)} and {format_q(self.upper)}"
+            )
         if not (math.isfinite(resolution) and resolution > 0):
             raise ValueError(f"resolution must be positive, got {resolution!r}")
         self.dof = len(self.lower)
@@ -206,7 +182,7 @@ class PlanningProblem:
         resolution: float = 0.05,
         depth_tolerance: float = 0.005,
     ) -> PlanningProblem:
-        """A joint-space problem for a :class:`~labkit.arm.FrankaArm` (bounds = joint limits).
+        """A joint-space problem for a :class:`~labkit.robots.arm.FrankaArm` (bounds = joint limits).
 
         Planners see any penetrating contact as a collision. Between two
         collision-free checks a link can still graze a corner; over 72 paths
@@ -257,11 +233,11 @@ class PlanningProblem:
         if len(out):
             k = int(out[0])
             raise ValueError(
-                f"{name} {_fmt(q)} is out of bounds: coordinate {k} = {q[k]:.4g} is not in "
+                f"{name} {format_q(q)} is out of bounds: coordinate {k} = {q[k]:.4g} is not in "
                 f"[{self.lower[k]:.4g}, {self.upper[k]:.4g}]"
             )
         if self._collision_batch(q[None])[0]:
-            raise ValueError(f"{name} {_fmt(q)} is {self._explain(q)}")
+            raise ValueError(f"{name} {format_q(q)} is {self._explain(q)}")
         return q
 
     def in_bounds_batch(self, qs) -> np.ndarray:
@@ -402,211 +378,6 @@ class PlanningProblem:
 
     def __repr__(self) -> str:
         return (
-            f"PlanningProblem({self.name!r}, dof={self.dof}, start={_fmt(self.start)}, "
-            f"goal={_fmt(self.goal)}, resolution={self.resolution})"
+            f"PlanningProblem({self.name!r}, dof={self.dof}, start={format_q(self.start)}, "
+            f"goal={format_q(self.goal)}, resolution={self.resolution})"
         )
-
-
-def franka_problem(
-    scene: str, obstacles=(), resolution: float = 0.05, arm: FrankaArm | None = None
-) -> PlanningProblem:
-    """The notebook problem of ``scene`` (a key of :data:`FRANKA_QUERIES`) as a PlanningProblem.
-
-    ``obstacles`` are added to the scene (see :func:`labkit.load_arm`); pass
-    ``arm`` to reuse an arm already loaded in that scene.
-    """
-    if scene not in FRANKA_QUERIES:
-        raise ValueError(
-            f"no Franka query for scene {scene!r}; scenes with queries: {', '.join(FRANKA_QUERIES)}"
-        )
-    if arm is None:
-        from labkit.arm import load_arm
-
-        arm = load_arm(scene, obstacles)
-    start, goal = FRANKA_QUERIES[scene]
-    return PlanningProblem.from_arm(arm, start, goal, resolution)
-
-
-@dataclass
-class Path:
-    """A planner's answer: ``waypoints`` (N, dof) from start to goal, and ``stats``.
-
-    ``stats`` is free-form, e.g. ``{"iterations": 812, "nodes": 240,
-    "checks": 5120, "time": 0.31}``.
-    """
-
-    waypoints: np.ndarray
-    stats: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self):
-        try:
-            self.waypoints = np.array(self.waypoints, dtype=float)
-        except (TypeError, ValueError) as error:
-            raise TypeError(
-                f"Path.waypoints must be an (N, dof) array of numbers, got {self.waypoints!r}"
-            ) from error
-
-    def length(self) -> float:
-        """``Σ_k ‖w_{k+1} - w_k‖``."""
-        waypoints = np.asarray(self.waypoints, dtype=float)
-        if len(waypoints) < 2:
-            return 0.0
-        return float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum())
-
-    def resampled(self, step: float) -> np.ndarray:
-        """Configurations (M, dof) along the path, equally spaced by arc length, ``<= step`` apart.
-
-        The waypoints' polyline is sampled at ``M = ceil(length / step) + 1``
-        arc lengths, e.g. for a video at constant joint speed.
-        """
-        if not step > 0:
-            raise ValueError(f"step must be positive, got {step!r}")
-        waypoints = np.asarray(self.waypoints, dtype=float)
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(waypoints, axis=0), axis=1))])
-        if arc[-1] == 0:
-            return waypoints[:1].copy()
-        samples = np.linspace(0.0, arc[-1], math.ceil(arc[-1] / step) + 1)
-        return np.stack([np.interp(samples, arc, column) for column in waypoints.T], axis=1)
-
-
-def _path_from_plain(waypoints, stats) -> Path:
-    """A :class:`Path` rebuilt from what crossed the wire (checked: arrays and a dict)."""
-    if not isinstance(waypoints, np.ndarray) or not isinstance(stats, dict):
-        raise TypeError("a Path is a waypoint array and a stats dict")
-    return Path(waypoints=waypoints, stats=stats)
-
-
-register_return_type(
-    Path,
-    "path",
-    lambda path: (
-        np.asarray(path.waypoints, dtype=float),
-        path.stats if isinstance(path.stats, dict) else {},
-    ),
-    _path_from_plain,
-)
-
-
-def _limit(problems: list[str], more: int, what: str) -> list[str]:
-    return problems + ([f"... and {more} more {what}"] if more > 0 else [])
-
-
-def verify_path(
-    problem: PlanningProblem,
-    path: object,
-    resolution: float | None = None,
-    tol: float = 1e-6,
-    max_reports: int = 3,
-) -> list[str]:
-    """Problems with ``path`` as a solution of ``problem``; an empty list means valid.
-
-    ``path`` may be a :class:`Path` or anything ``np.array`` turns into an
-    (N, dof) array of numbers; it is converted exactly once and only the
-    resulting float array is checked. Segments are re-checked at
-    ``resolution`` (default: a quarter of the problem's). ``tol`` is the
-    allowed Euclidean distance of the first/last waypoint from start/goal.
-    Never touches the problem's counters.
-    """
-    resolution = problem.resolution / 4 if resolution is None else float(resolution)
-    if path is None:
-        return ["no path was returned (got None)"]
-    raw = path.waypoints if isinstance(path, Path) else path
-    what = "Path.waypoints" if isinstance(path, Path) else "the path"
-    try:
-        array = np.array(raw)
-        if array.dtype.kind not in "biuf":
-            return [
-                f"{what} must be an (N, {problem.dof}) array of real numbers, got "
-                f"{type(raw).__name__} converting to dtype {array.dtype}"
-            ]
-        waypoints = np.array(array, dtype=float)
-    except Exception as error:  # anything a weird object raises is the submission's fault
-        return [
-            f"{what} must be a Path or an (N, {problem.dof}) array of waypoints; converting "
-            f"{type(raw).__name__} failed: {type(error).__name__}: {error}"
-        ]
-    if waypoints.ndim != 2 or waypoints.shape[1] != problem.dof or len(waypoints) < 1:
-        return [
-            f"{what} must have shape (N, {problem.dof}) (N waypoints of {problem.dof} "
-            f"coordinates), got shape {waypoints.shape}"
-        ]
-    bad_rows = np.flatnonzero(~np.all(np.isfinite(waypoints), axis=1))
-    if len(bad_rows):
-        return [f"waypoints {bad_rows[:10].tolist()} contain NaN or inf"]
-
-    problems = []
-    start_error = float(np.linalg.norm(waypoints[0] - problem.start))
-    if not start_error <= tol:
-        problems.append(
-            f"the path starts at {_fmt(waypoints[0])}, not at the start {_fmt(problem.start)} "
-            f"(off by {start_error:.3g} > tolerance {tol:g})"
-        )
-    goal_error = float(np.linalg.norm(waypoints[-1] - problem.goal))
-    if not goal_error <= tol:
-        problems.append(
-            f"the path ends at {_fmt(waypoints[-1])}, not at the goal {_fmt(problem.goal)} "
-            f"(off by {goal_error:.3g} > tolerance {tol:g})"
-        )
-    outside = (waypoints < problem.lower) | (waypoints > problem.upper)
-    out_rows = np.flatnonzero(outside.any(axis=1))
-    reports = []
-    for k in out_rows[:max_reports]:
-        j = int(np.flatnonzero(outside[k])[0])
-        reports.append(
-            f"waypoint {k} = {_fmt(waypoints[k])} leaves the bounds: coordinate {j} = "
-            f"{waypoints[k, j]:.4g} is not in [{problem.lower[j]:.4g}, {problem.upper[j]:.4g}]"
-        )
-    problems += _limit(reports, len(out_rows) - max_reports, "waypoints out of bounds")
-    if len(out_rows):
-        return problems  # segments outside the box cannot be collision-checked meaningfully
-
-    reports, count = [], 0
-    colliding = np.flatnonzero(~problem._valid_uncounted(waypoints, exact=True))
-    for k in colliding[:max_reports]:
-        reports.append(
-            f"waypoint {k} = {_fmt(waypoints[k])} is {problem.explain(waypoints[k], exact=True)}"
-        )
-    problems += _limit(reports, len(colliding) - max_reports, "colliding waypoints")
-
-    reports = []
-    for k in range(len(waypoints) - 1):
-        if k in colliding or k + 1 in colliding:
-            continue
-        hit = problem.first_invalid_on_edge(waypoints[k], waypoints[k + 1], resolution, exact=True)
-        if hit is None:
-            continue
-        count += 1
-        if len(reports) < max_reports:
-            t, q = hit
-            reports.append(
-                f"segment {k} (waypoint {k} → {k + 1}) collides at t = {t:.3f}, "
-                f"q = {_fmt(q)}: {problem.explain(q, exact=True)} "
-                f"(checked at resolution {resolution:g})"
-            )
-    return problems + _limit(reports, count - len(reports), "colliding segments")
-
-
-def planner_problems(
-    problem: PlanningProblem, result: object, function: str, **verify
-) -> list[str]:
-    """What is wrong with ``result`` as the answer of planner ``function``; empty if nothing.
-
-    A planner must return a :class:`Path` whose waypoints pass
-    :func:`verify_path` (``verify`` is passed on to it); a list, an array
-    or None get a message that says what was returned instead.
-    """
-    if result is None:
-        return [f"{function} returned None: it found no path on {problem.name!r}"]
-    if not isinstance(result, Path):
-        hint = (
-            " (wrap the waypoints: return Path(np.array(waypoints), stats))"
-            if isinstance(result, list | tuple | np.ndarray)
-            else ""
-        )
-        return [
-            f"{function} must return a labkit.planning.Path or None, got a "
-            f"{type(result).__name__}{hint}"
-        ]
-    return [
-        f"{function} on {problem.name!r}: {text}" for text in verify_path(problem, result, **verify)
-    ]

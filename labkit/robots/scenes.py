@@ -43,9 +43,7 @@ __all__ = [
     "robot_xml",
 ]
 
-MODELS_DIR = Path(
-    os.environ.get("LABKIT_MODELS", Path(__file__).resolve().parent.parent / "models")
-)
+MODELS_DIR = Path(os.environ.get("LABKIT_MODELS", Path(__file__).resolve().parents[2] / "models"))
 FRANKA_XML = MODELS_DIR / "franka" / "panda.xml"
 FRANKA_TORQUE_XML = MODELS_DIR / "franka" / "panda_torque.xml"
 QUADRUPED_XML = MODELS_DIR / "quadruped" / "quadruped.xml"

@@ -1,5 +1,5 @@
 """The Franka Panda arm: kinematics, collision and distance queries (limits, state and
-dynamics: :class:`~labkit.robot.Robot`).
+dynamics: :class:`~labkit.robots.base.Robot`).
 
 :class:`FrankaArm` wraps a compiled scene (``model``, ``data``). Queries such
 as :meth:`FrankaArm.fk` or :meth:`FrankaArm.in_collision` run on a private
@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from labkit import _robot_pickle
-from labkit.models import ENV_CONTYPE, Obstacle, scene_spec
-from labkit.robot import Robot
+from labkit.robots import _pickle as _robot_pickle
+from labkit.robots.base import Robot
+from labkit.robots.scenes import ENV_CONTYPE, Obstacle, scene_spec
 
 __all__ = ["FrankaArm", "GeomDistance", "load_arm", "JOINT_NAMES", "LINK_NAMES"]
 
@@ -71,13 +71,13 @@ def load_arm(
     ``home`` keyframe.
     """
     spec = scene_spec("franka", scene, obstacles=obstacles, actuation=actuation)
-    # a compact pickle needs how it was loaded (labkit._robot_pickle)
+    # a compact pickle needs how it was loaded (labkit.robots._pickle)
     return _robot_pickle.remember(FrankaArm(spec.compile()), load_arm, scene, obstacles, actuation)
 
 
 class FrankaArm(Robot):
     """The Franka Panda in a compiled MuJoCo scene (joints, limits, state and dynamics come
-    from :class:`~labkit.robot.Robot`)."""
+    from :class:`~labkit.robots.base.Robot`)."""
 
     ndof = 7
     joint_names = JOINT_NAMES

@@ -1,7 +1,7 @@
 """What the arm and the quadruped share: joints, limits, a private ``MjData``, pickling, dynamics.
 
-:class:`Robot` is the base of :class:`~labkit.arm.FrankaArm` and
-:class:`~labkit.quadruped.Quadruped`. One convention for both: ``q`` and
+:class:`Robot` is the base of :class:`~labkit.robots.arm.FrankaArm` and
+:class:`~labkit.robots.quadruped.Quadruped`. One convention for both: ``q`` and
 ``qd`` are the robot's joint positions and velocities in :attr:`joint_names`
 order (properties that read ``data``); queries run on private ``MjData`` and
 never disturb the simulation.
@@ -32,7 +32,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from labkit import _robot_pickle
+from labkit.robots import _pickle as _robot_pickle
 from labkit.validation import as_configuration, as_configurations
 
 __all__ = ["Robot"]
@@ -62,7 +62,7 @@ class Robot:
     #: how users load it, for error messages
     loader = "labkit"
 
-    #: pickles as its recipe and state (see labkit._robot_pickle)
+    #: pickles as its recipe and state (see labkit.robots._pickle)
     _compact_pickle = True
 
     def __reduce__(self):

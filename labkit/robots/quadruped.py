@@ -23,9 +23,9 @@ from collections.abc import Callable, Mapping, Sequence
 import mujoco
 import numpy as np
 
-from labkit import _robot_pickle
-from labkit.models import ENV_CONTYPE, Obstacle, scene_spec
-from labkit.robot import Robot
+from labkit.robots import _pickle as _robot_pickle
+from labkit.robots.base import Robot
+from labkit.robots.scenes import ENV_CONTYPE, Obstacle, scene_spec
 
 __all__ = ["Quadruped", "load_quadruped", "LEG_NAMES", "JOINT_NAMES", "STAND_POSE"]
 
@@ -52,13 +52,13 @@ def load_quadruped(
     """
     spec = scene_spec("quadruped", scene, obstacles=obstacles, actuation=actuation)
     robot = Quadruped(spec.compile())
-    # a compact pickle needs how it was loaded (labkit._robot_pickle)
+    # a compact pickle needs how it was loaded (labkit.robots._pickle)
     return _robot_pickle.remember(robot, load_quadruped, scene, obstacles, actuation)
 
 
 class Quadruped(Robot):
     """The quadruped in a compiled MuJoCo scene (joints, limits, state and dynamics come from
-    :class:`~labkit.robot.Robot`; its dynamics hold the floating base as it is)."""
+    :class:`~labkit.robots.base.Robot`; its dynamics hold the floating base as it is)."""
 
     ndof = 12
     leg_names = LEG_NAMES

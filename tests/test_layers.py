@@ -1,0 +1,84 @@
+"""The library's layers point one way: a module imports only from its own layer or below.
+
+Read from the source with ``ast`` (top-level and function-level imports alike), so a
+crossing fails here before it becomes a circle.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+
+import pytest
+
+from labkit.submission import ROOT
+
+#: bottom to top; a module's layer is the first prefix that matches its name
+LAYERS = (
+    ("base", ("labkit.validation", "labkit.submission", "labkit.returns", "labkit.topics")),
+    ("robots", ("labkit.robots",)),
+    ("topics", ("labkit.world2d", "labkit.planning", "labkit.reactive")),
+    ("viewing", ("labkit.viz",)),
+    ("package", ("labkit",)),  # labkit/__init__.py: the public names (the worker loads them)
+    ("grading", ("labkit.grading",)),
+)
+
+
+def _layer(module: str) -> int:
+    for index, (_, prefixes) in enumerate(LAYERS):
+        if any(module == p or module.startswith(p + ".") for p in prefixes):
+            return index
+    raise AssertionError(f"{module} is in no layer: add it to LAYERS in {__file__}")
+
+
+def _modules():
+    for path in sorted((ROOT / "labkit").rglob("*.py")):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        yield name, path
+
+
+def _imports(name: str, path) -> set[str]:
+    found = set()
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1])
+                base = f"{base}.{node.module}" if node.module else base
+            if base == "labkit":  # from labkit import submission
+                found.update(f"labkit.{a.name}" for a in node.names)
+            else:
+                found.add(base)
+    found.discard(name)
+    return {m for m in found if m == "labkit" or m.startswith("labkit.")}
+
+
+@pytest.mark.parametrize(("name", "path"), list(_modules()), ids=lambda v: str(v))
+def test_imports_point_down(name, path):
+    here = _layer(name)
+    for target in sorted(_imports(name, path)):
+        assert _layer(target) <= here, (
+            f"{name} ({LAYERS[here][0]}) imports {target} ({LAYERS[_layer(target)][0]}): "
+            "a layer may only import from its own layer or below"
+        )
+
+
+def test_the_grader_names_no_topic_class():
+    for name, path in _modules():
+        if name.startswith("labkit.grading"):
+            text = path.read_text()
+            for word in ("FrankaArm", "Quadruped", "labkit.planning", "labkit.reactive"):
+                assert word not in text, f"{name} names {word}"
+
+
+def test_import_labkit_loads_no_grader():
+    code = "import sys, labkit; print(any(m.startswith('labkit.grading') for m in sys.modules))"
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True
+    )
+    assert result.stdout.strip() == "False"
