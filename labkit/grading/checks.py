@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Prerequisite", "fmt", "prerequisite", "returned_array"]
+__all__ = ["Prerequisite", "difference_quotient", "fmt", "prerequisite", "returned_array"]
 
 
 def _shape_text(shape: tuple[int | None, ...]) -> str:
@@ -86,3 +86,29 @@ class Prerequisite:
 def prerequisite(function: str, test: str) -> Prerequisite:
     """See :class:`Prerequisite`."""
     return Prerequisite(function, test)
+
+
+def difference_quotient(f, x, eps: float = 1e-6, direction: int = 0) -> np.ndarray:
+    """The grader's own derivative of ``f`` at ``x`` by differences, one per coordinate of ``x``.
+
+    ``direction`` 0 is the central difference ``(f(x + ε e_j) − f(x − ε e_j)) / 2ε`` (error
+    O(ε²)); +1 and −1 are the one-sided differences ahead and behind,
+    ``±(f(x ± ε e_j) − f(x)) / ε`` (error O(ε)), which the warm-up's feedback recognises.
+    The result has shape ``f(x).shape + x.shape`` (a gradient for a scalar ``f``, a Jacobian
+    with one column per coordinate for a vector ``f``); ``f`` always gets a fresh array.
+    """
+    if direction not in (-1, 0, 1):
+        raise ValueError(f"direction must be -1, 0 or 1, got {direction!r}")
+    x = np.asarray(x, dtype=float)
+    here = None if direction == 0 else np.asarray(f(x.copy()), dtype=float)
+    columns = []
+    for j in range(x.size):
+        step = np.zeros_like(x)
+        step.flat[j] = eps
+        if direction == 0:
+            ahead, behind = (np.asarray(f(x + s), dtype=float) for s in (step, -step))
+            columns.append((ahead - behind) / (2 * eps))
+        else:
+            moved = np.asarray(f(x + direction * step), dtype=float)
+            columns.append(direction * (moved - here) / eps)
+    return np.stack(columns, axis=-1)

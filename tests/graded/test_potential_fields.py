@@ -24,7 +24,7 @@ import pytest
 
 import labkit
 from labkit import reactive
-from labkit.grading.checks import fmt, prerequisite, returned_array
+from labkit.grading.checks import difference_quotient, fmt, prerequisite, returned_array
 from labkit.world2d import Circle, Rect, World2D
 
 
@@ -51,16 +51,6 @@ def _u_limits(q, lower, upper, k, reach):
     )
 
 
-def _gradient(f, x, eps=1e-6):
-    x = np.asarray(x, dtype=float)
-    grad = np.zeros_like(x)
-    for i in range(len(x)):
-        step = np.zeros_like(x)
-        step[i] = eps
-        grad[i] = (f(x + step) - f(x - step)) / (2 * eps)
-    return grad
-
-
 def _scalar(value, what: str, finite: bool = True) -> float:
     array = returned_array(value, what, (), finite=finite)
     return float(array)
@@ -84,7 +74,7 @@ def _check_attractive_force(pf) -> None:
         got = returned_array(
             pf.attractive_force(q.copy(), goal.copy(), k, switch), "attractive_force", q.shape
         )
-        expected = -_gradient(lambda x, g=goal, k=k, s=switch: _u_att(x, g, k, s), q)
+        expected = -difference_quotient(lambda x, g=goal, k=k, s=switch: _u_att(x, g, k, s), q)
         zone = "quadratic" if np.linalg.norm(q - goal) <= switch else "conic"
         hint = (
             " The sign is flipped: the force must point towards the goal (it is minus the "
@@ -121,7 +111,7 @@ def _check_repulsive_force(pf) -> None:
             def potential(x, obstacle=obstacle):
                 return _u_rep(float(obstacle.distance_and_gradient(x[None])[0][0]), k, reach)
 
-            expected = -_gradient(potential, p)
+            expected = -difference_quotient(potential, p)
             where = f"at p = {fmt(p)}, D = {d[0]:.3f} from the {obstacle.name} (Q* = {reach})"
             if d[0] > reach:
                 assert np.allclose(got, 0, atol=1e-12), (
@@ -168,7 +158,7 @@ def _check_field_2d(pf) -> None:
                 total += _u_rep(d, gains["repulsive_gain"], gains["influence"])
             return total
 
-        expected = -_gradient(potential, p)
+        expected = -difference_quotient(potential, p)
         assert _close(got, expected, 1e-4), (
             f"at p = {fmt(p)} in the forest world the total force should be {fmt(expected)}, "
             f"got {fmt(got)}: it is the attraction plus one repulsion for every obstacle "
@@ -189,7 +179,7 @@ def _check_joint_limit_force(pf) -> None:
             "joint_limit_force",
             (3,),
         )
-        expected = -_gradient(lambda x: _u_limits(x, lower, upper, k, reach), q)
+        expected = -difference_quotient(lambda x: _u_limits(x, lower, upper, k, reach), q)
         assert _close(got, expected, 1e-4), (
             f"at q = {fmt(q)} (limits {fmt(lower)} … {fmt(upper)}, Q* = {reach}) the force should "
             f"be {fmt(expected)}, got {fmt(got)}: push up from the lower limit, down from the upper"
@@ -321,7 +311,7 @@ def test_descend_2d(pf):
     )
     assert len(path) > 1, f"the path is the start only, {fmt(start)}: no step was taken"
     # the first step follows the field (the grader's own, by finite differences), shortened
-    force = -_gradient(
+    force = -difference_quotient(
         lambda x: (
             _u_att(x, goal, 1.0, 2.0)
             + _u_rep(float(world.obstacles[0].distance_and_gradient(x[None])[0][0]), 1.0, 1.0)
@@ -694,7 +684,7 @@ def _whole_body_parts(arm, q, goal, names, gains) -> dict[str, np.ndarray]:
     repulsion through the end effector's Jacobian, and the joint-limit term."""
     near = reactive.closest_points(arm, q, names, gains["influence"])
     k, reach = gains["repulsive_gain"], gains["influence"]
-    pull = -_gradient(
+    pull = -difference_quotient(
         lambda x: _u_att(x, goal, gains["attractive_gain"], gains["threshold"]), near.ee
     )
     own, at_hand, hand = np.zeros(7), np.zeros(7), np.zeros(7)
@@ -707,7 +697,7 @@ def _whole_body_parts(arm, q, goal, names, gains) -> dict[str, np.ndarray]:
         at_hand += near.ee_jacobian.T @ push
         if geom.startswith(("hand", "left_finger", "right_finger")):
             hand += jac.T @ push
-    limits = -_gradient(
+    limits = -difference_quotient(
         lambda x: _u_limits(
             x, arm.lower, arm.upper, gains["joint_limit_gain"], gains["joint_limit_influence"]
         ),

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.grading.checks import fmt, returned_array
+from labkit.grading.checks import difference_quotient, fmt, returned_array
 from labkit.robots._pickle import DATA_FIELDS, MODEL_FIELDS
 
 #: the Panda's modified DH rows (a_{i-1}, d_i, alpha_{i-1}) as printed in notebook 00; used
@@ -266,21 +266,10 @@ def _check_kept(given, q: np.ndarray) -> None:
         )
 
 
-def _one_sided(f, q: np.ndarray, step: float, direction: float) -> np.ndarray:
-    """The one-sided difference quotient of f at q (direction +1 ahead, -1 behind)."""
-    here = np.asarray(f(q.copy()), dtype=float)
-    columns = []
-    for j in range(q.size):
-        moved = q.copy()
-        moved[j] += direction * step
-        columns.append(direction * (np.asarray(f(moved), dtype=float) - here) / step)
-    return np.stack(columns, axis=1)
-
-
 def _jacobian_mistake(f, q: np.ndarray, got: np.ndarray, expected: np.ndarray, step: float) -> str:
     """A hint for the common mistakes of a numerical Jacobian (empty if none fits)."""
-    for direction in (1.0, -1.0):
-        if np.abs(got - _one_sided(f, q, step, direction)).max() < JACOBIAN_TOLERANCE:
+    for direction in (1, -1):
+        if np.abs(got - difference_quotient(f, q, step, direction)).max() < JACOBIAN_TOLERANCE:
             return (
                 " It matches a one-sided difference: a one-sided difference is only first-order"
                 " accurate (its error shrinks only in proportion to the step); revisit the"
