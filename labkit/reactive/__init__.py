@@ -35,6 +35,7 @@ from labkit.reactive.loop import (
     ClearanceMonitor,
     Run,
     SinusoidPath,
+    clearance_along,
     detect_stall,
     simulate,
 )
@@ -48,6 +49,7 @@ __all__ = [
     "Proximity",
     "Run",
     "SinusoidPath",
+    "clearance_along",
     "closest_points",
     "detect_stall",
     "inverse_kinematics",

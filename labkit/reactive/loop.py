@@ -32,6 +32,7 @@ __all__ = [
     "ClearanceMonitor",
     "Run",
     "SinusoidPath",
+    "clearance_along",
     "detect_stall",
     "simulate",
 ]
@@ -338,3 +339,27 @@ def simulate(
         closest=closest,
         obstacle=obstacle_log,
     )
+
+
+def clearance_along(
+    arm: FrankaArm, run: Run, obstacles: Sequence[str], distmax: float = 1.0, every: int = 5
+) -> tuple[np.ndarray, np.ndarray]:
+    """Times and clearances (m, up to ``distmax``) between ``arm`` and ``obstacles`` at every
+    ``every``-th step of ``run``, moving obstacles where the run recorded them. It moves the
+    simulation state of ``arm``: pass the arm the run was simulated with, or a copy."""
+    if every < 1:
+        raise ValueError(f"every must be a positive whole number, got {every!r}")
+    monitor = ClearanceMonitor(arm, list(obstacles), distmax=distmax)
+    moving = []
+    if run.obstacle is not None:  # the moving obstacles among them (mocap bodies of that name)
+        for name in obstacles:
+            body = mujoco.mj_name2id(arm.model, mujoco.mjtObj.mjOBJ_BODY, name)
+            if body >= 0 and arm.model.body_mocapid[body] >= 0:
+                moving.append(name)
+    gaps = []
+    for index in range(0, len(run.q), every):
+        arm.set_q(run.q[index])
+        for name in moving:
+            arm.set_obstacle_position(name, run.obstacle[index])
+        gaps.append(monitor(arm.data))
+    return run.t[::every], np.array(gaps)

@@ -8,7 +8,7 @@ coordinates ``dims`` (default the first two).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -20,6 +20,7 @@ from matplotlib.patches import Rectangle
 from labkit.world2d import Circle, OccupancyGrid, Polygon, Rect, World2D
 
 __all__ = [
+    "plot_field",
     "plot_world",
     "plot_tree",
     "plot_roadmap",
@@ -167,4 +168,45 @@ def plot_learning_curve(
     ax.set_ylabel(ylabel)
     if label is not None:
         ax.legend()
+    return ax
+
+
+def plot_field(
+    world: World2D,
+    goal,
+    potential: Callable[[np.ndarray], float],
+    force: Callable[[np.ndarray], np.ndarray],
+    paths: Sequence[np.ndarray] = (),
+    n: int = 25,
+    ax: Axes | None = None,
+) -> Axes:
+    """A 2-D potential field over ``world``: contours of ``log(1 + U)`` and the direction of the
+    force on an ``n × n`` grid of free points, ``paths`` (start dot, line) and the goal (star).
+
+    ``potential(p)`` and ``force(p)`` are evaluated at each free grid point ``p`` (2,), e.g.
+    the student's potentials and field with the notebook's gains bound by a lambda.
+    """
+    if n < 2:
+        raise ValueError(f"n must be at least 2 grid points per axis, got {n}")
+    ax = plot_world(world, ax=ax, show_query=False)
+    xs = np.linspace(world.lower[0], world.upper[0], n)
+    ys = np.linspace(world.lower[1], world.upper[1], n)
+    grid_x, grid_y = np.meshgrid(xs, ys)
+    points = np.stack([grid_x.ravel(), grid_y.ravel()], axis=1)
+    free = world.is_free_batch(points)
+    values = np.full(len(points), np.nan)
+    forces = np.zeros((len(points), 2))
+    for i in np.flatnonzero(free):
+        values[i] = float(potential(points[i]))
+        forces[i] = np.asarray(force(points[i]), dtype=float).reshape(2)
+    ax.contour(
+        grid_x, grid_y, np.log1p(values.reshape(grid_x.shape)), 15, cmap="viridis", linewidths=0.8
+    )
+    unit = forces / np.maximum(np.linalg.norm(forces, axis=1, keepdims=True), 1e-9)
+    ax.quiver(*points[free].T, *unit[free].T, color="0.4", scale=40, width=0.003)
+    for path in paths:
+        path = np.asarray(path, dtype=float)
+        ax.plot(path[:, 0], path[:, 1], color="tab:orange", lw=2)
+        ax.plot(*path[0], "o", color="tab:green")
+    ax.plot(*np.asarray(goal, dtype=float), "*", color="tab:red", markersize=14)
     return ax

@@ -50,6 +50,8 @@ from labkit.viz.media import save_video, show_image, show_video
 
 __all__ = [
     "Camera",
+    "look_at",
+    "run_video",
     "Controller",
     "TRACE_RGBA",
     "backend",
@@ -481,3 +483,48 @@ def _control(controller: Controller | None, model: mujoco.MjModel, data: mujoco.
         data.ctrl[:] = ctrl
 
 
+def look_at(lookat, distance: float, azimuth: float, elevation: float) -> mujoco.MjvCamera:
+    """A free camera looking at the point ``lookat`` from ``distance`` metres, at ``azimuth``
+    and ``elevation`` degrees (MuJoCo's convention: elevation < 0 looks down)."""
+    point = np.asarray(lookat, dtype=float)
+    if point.shape != (3,) or not np.all(np.isfinite(point)):
+        raise ValueError(f"lookat must be 3 finite numbers, got {lookat!r}")
+    if not distance > 0:
+        raise ValueError(f"distance must be positive, got {distance!r}")
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = point
+    camera.distance, camera.azimuth, camera.elevation = float(distance), azimuth, elevation
+    return camera
+
+
+#: the Franka's workspace in front of it, seen from the front left
+WORKSPACE_CAMERA = ((0.35, 0.0, 0.5), 1.7, 140.0, -20.0)
+
+
+def run_video(
+    target,
+    run,
+    fps: float = 12,
+    seconds: float | None = None,
+    camera: Camera = None,
+    width: int = 320,
+    height: int = 240,
+) -> np.ndarray:
+    """A video of a recorded closed-loop run (:class:`labkit.reactive.Run`) of ``target``:
+    its joint path at ``fps`` frames per second, the end effector traced, a moving obstacle
+    where it was, the first ``seconds`` only if given. The camera defaults to
+    :data:`WORKSPACE_CAMERA`."""
+    if not fps > 0:
+        raise ValueError(f"fps must be positive, got {fps!r}")
+    every = max(1, round(1 / (fps * run.dt)))
+    rows = slice(0, None if seconds is None else int(seconds / run.dt) + 1, every)
+    mocap = None if run.obstacle is None else run.obstacle[rows]
+    return render_trajectory(
+        target,
+        run.q[rows],
+        camera=look_at(*WORKSPACE_CAMERA) if camera is None else camera,
+        width=width,
+        height=height,
+        trace_site="ee",
+        mocap_pos=mocap,
+    )
