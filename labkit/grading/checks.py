@@ -91,24 +91,28 @@ def prerequisite(function: str, test: str) -> Prerequisite:
 def difference_quotient(f, x, eps: float = 1e-6, direction: int = 0) -> np.ndarray:
     """The grader's own derivative of ``f`` at ``x`` by differences, one per coordinate of ``x``.
 
-    ``direction`` 0 is the central difference ``(f(x + ε e_j) − f(x − ε e_j)) / 2ε`` (error
-    O(ε²)); +1 and −1 are the one-sided differences ahead and behind,
-    ``±(f(x ± ε e_j) − f(x)) / ε`` (error O(ε)), which the warm-up's feedback recognises.
-    The result has shape ``f(x).shape + x.shape`` (a gradient for a scalar ``f``, a Jacobian
-    with one column per coordinate for a vector ``f``); ``f`` always gets a fresh array.
+    Along each coordinate ``f`` is sampled at ``x − ε e_j``, ``x``, ``x + ε e_j`` and
+    ``np.gradient`` differentiates the samples: at the middle sample that is the central
+    difference (error O(ε²)); ``direction`` +1 or −1 takes the one-sided difference ahead or
+    behind instead (error O(ε)), which the warm-up's feedback recognises. The result has
+    shape ``f(x).shape + x.shape`` (a gradient for a scalar ``f``, a Jacobian with one column
+    per coordinate for a vector ``f``); ``f`` always gets a fresh array.
     """
     if direction not in (-1, 0, 1):
         raise ValueError(f"direction must be -1, 0 or 1, got {direction!r}")
     x = np.asarray(x, dtype=float)
-    here = None if direction == 0 else np.asarray(f(x.copy()), dtype=float)
+    centre = np.asarray(f(x.copy()), dtype=float)
     columns = []
     for j in range(x.size):
-        step = np.zeros_like(x)
-        step.flat[j] = eps
+        shift = np.zeros_like(x)
+        shift.flat[j] = eps
         if direction == 0:
-            ahead, behind = (np.asarray(f(x + s), dtype=float) for s in (step, -step))
-            columns.append((ahead - behind) / (2 * eps))
+            samples = [f(x - shift), centre, f(x + shift)]
+        elif direction > 0:
+            samples = [centre, f(x + shift)]
         else:
-            moved = np.asarray(f(x + direction * step), dtype=float)
-            columns.append(direction * (moved - here) / eps)
+            samples = [f(x - shift), centre]
+        values = np.stack([np.asarray(v, dtype=float) for v in samples])
+        slope = np.gradient(values, eps, axis=0, edge_order=1)
+        columns.append(slope[1] if direction == 0 else slope[0 if direction > 0 else 1])
     return np.stack(columns, axis=-1)
