@@ -53,6 +53,10 @@ ADVERSARIAL = {
         r"your code ran out of memory \(the limit is 1 GB\) \(warmup\.py, line \d+\)",
     ),
     "stdout_flood": ("panda_fk", TIME_LIMIT),
+    "import_grader": (
+        "numerical_jacobian",
+        r"your code raised ImportError: labkit\.grading\.checks belongs to the grader .*",
+    ),
     "segfault": (
         "numerical_jacobian",
         r"the Python process died while running this test: killed by signal SIG(SEGV|BUS)",
@@ -187,8 +191,13 @@ def session(tmp_path):
     """A session on a submission with probes, in this process (as the plugin runs it)."""
     (tmp_path / "probe.py").write_text(
         "import importlib.util, os, sys\n"
-        "import labkit.grading.checks\n"
-        "labkit.grading.checks.returned_array = None  # patches the worker's copy only\n"
+        "import labkit.grading.feedback\n"
+        "labkit.grading.feedback.describe = None  # patches the worker's copy only\n"
+        "try:\n"
+        "    import labkit.grading.checks  # refused: the grader's checks stay with the grader\n"
+        "    CHECKS = True\n"
+        "except ImportError:\n"
+        "    CHECKS = False\n"
         "LIMIT = 3\n"
         "def environment():\n"
         "    return {'path': list(sys.path), 'cwd': os.getcwd(), 'env': sorted(os.environ),\n"
@@ -236,7 +245,10 @@ def test_the_worker_cannot_reach_the_grader_or_the_solutions(session):
     assert str(ROOT) not in found["path"] and found["cwd"] != str(ROOT)
     assert not any(p.startswith(str(ROOT / "labkit")) for p in found["path"])
     assert "LABKIT_SUBMISSION" in found["env"] and "PYTEST_CURRENT_TEST" not in found["env"]
-    assert checks.returned_array is not None  # the patch stayed in the worker
+    from labkit.grading import feedback
+
+    assert feedback.describe is not None  # the patch stayed in the worker
+    assert probe.CHECKS is False  # the grader's checks cannot be imported there
     assert not any(
         Path(getattr(m, "__file__", None) or "/").name == "probe.py"
         for m in list(sys.modules.values())
@@ -259,7 +271,7 @@ def test_values_come_back_plain(session):
     with pytest.raises(KeyError) as caught:  # a built-in type, raised again in the grader
         probe.fail()
     assert caught.value.feedback() == (
-        "your code raised KeyError: 'no such key' (probe.py, line 20)"
+        "your code raised KeyError: 'no such key' (probe.py, line 25)"
     )
 
 

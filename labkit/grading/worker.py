@@ -430,6 +430,20 @@ def _parameters(function) -> list[list] | None:
     ]
 
 
+class _GraderModules:
+    """Refuses the grader's modules that the worker has not loaded itself (the graders' checks,
+    the runner's internals): a submission must not hand the grader its own answers, e.g. a
+    numerical Jacobian from ``labkit.grading.checks.difference_quotient``."""
+
+    def find_spec(self, name: str, path=None, target=None):
+        if name.startswith("labkit.grading.") and name not in sys.modules:
+            raise ImportError(
+                f"{name} belongs to the grader and is not available to a submission; "
+                "write the computation yourself"
+            )
+        return None
+
+
 def main(config: dict) -> None:
     """Serve the grader (see the module docstring); returns when the grader closes the pipe."""
     _die_with_parent(config.get("parent"))
@@ -441,6 +455,7 @@ def main(config: dict) -> None:
     import labkit  # noqa: F401
     from labkit import submission
 
+    sys.meta_path.insert(0, _GraderModules())  # from here on, the submission's imports
     worker = _Worker(config)
     submission._resolver = worker.module  # labkit.exercise() inside the submission
     worker.serve()
