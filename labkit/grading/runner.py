@@ -130,9 +130,6 @@ def _process(
     return Child(command, cwd=root, env=env, tail=_LOG_TAIL, pass_fds=pass_fds)
 
 
-_describe_exit = describe_exit
-
-
 # -------------------------------------------------------------- collection
 _collected: dict[tuple, list[CollectedTest]] = {}
 
@@ -180,7 +177,7 @@ def collect(
     ]
     if code != 0 or not tests:
         raise GradingError(
-            f"collecting the graded tests failed ({_describe_exit(code)}):\n{process.output()}"
+            f"collecting the graded tests failed ({describe_exit(code)}):\n{process.output()}"
         )
     _collected[key] = tests
     return list(tests)
@@ -243,7 +240,7 @@ class _Attempt:
         if self.killed_for == self.running:
             feedback = time_limit_message(test.time_limit)
         else:
-            feedback = f"the Python process died while running this test: {_describe_exit(code)}"
+            feedback = f"the Python process died while running this test: {describe_exit(code)}"
         self.results[self.running] = TestResult(
             test, False, feedback, time.monotonic() - self.since
         )
@@ -295,7 +292,7 @@ def _run(
         attempt.record_lost(code)
         logs.append(process.output())
         if len(results) == before:  # no progress: give up on the rest rather than loop
-            feedback = f"the grader could not run this test (pytest {_describe_exit(code)})"
+            feedback = f"the grader could not run this test (pytest {describe_exit(code)})"
             for nodeid in remaining:
                 results.setdefault(nodeid, TestResult(by_id[nodeid], False, feedback, 0.0))
     return results, "\n".join(logs)[-_LOG_TAIL:]

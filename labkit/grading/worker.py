@@ -354,9 +354,9 @@ class _Worker:
                 self.send("error", **self.error_fields(error))
                 return
             try:
-                self.send_value("result", value)
+                self.reply("result", None, (), {}, value=(value,))
             except EncodeError as error:
-                self.send("bad_return", message=str(error))
+                self.reply("bad_return", None, (), {}, message=str(error))
         elif request[0] == "seed":  # the global random state, seeded per test (no answer)
             import random
 
