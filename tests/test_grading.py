@@ -247,9 +247,9 @@ def test_a_loop_at_import_costs_one_time_limit(tmp_path):
             assert re.fullmatch(r"time limit of \d+ s exceeded — an infinite loop\?", r.feedback)
         for r in report.results:
             if r not in timed_out:
-                assert r.feedback.startswith(
-                    "importing warmup.py did not finish: time limit of"
-                ), r.feedback
+                assert r.feedback.startswith("importing warmup.py did not finish: time limit of"), (
+                    r.feedback
+                )
         assert report.score == 0
 
 
@@ -311,3 +311,66 @@ def test_cli_usage_errors(capsys):
     assert main(["check", "nope"]) == 2
     assert "no graded tests for nope" in capsys.readouterr().err
 
+
+#: a panda_fk that raises an exception whose traceback has an entry without a line number,
+#: as CPython 3.11 makes when a signal handler raises at a loop's backward jump (the time
+#: limit's SIGALRM in a student's loop did so in 8 of 300 hits: pytest's report then crashed)
+_NO_LINE_NUMBER = """\
+import signal
+
+
+class Interrupted(BaseException):
+    pass
+
+
+def _interrupt(signum, frame):
+    raise Interrupted("interrupted")
+
+
+def _never(x):
+    return False
+
+
+def _scan(rows):
+    for i, row in enumerate(rows):
+        if row and _never(row):
+            return i
+    return -1
+
+
+def panda_fk(q):
+    previous = signal.signal(signal.SIGALRM, _interrupt)
+    try:
+        for _ in range(100000):
+            try:
+                signal.setitimer(signal.ITIMER_REAL, 0.0002)
+                while True:
+                    _scan([1] * 1000)
+            except Interrupted as error:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+                entries, tb = [], error.__traceback__
+                while tb is not None:
+                    entries.append(tb.tb_lineno)
+                    tb = tb.tb_next
+                if None in entries:
+                    raise ValueError("provoked") from error
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    raise RuntimeError("could not provoke a traceback without line numbers")
+"""
+
+
+@pytest.mark.parametrize("isolate", [True, False], ids=["isolated", "in-process"])
+def test_a_traceback_without_line_numbers_is_reported(tmp_path, isolate):
+    reference = (ROOT / "solutions" / "warmup.py").read_text()
+    (tmp_path / "warmup.py").write_text(apply_patch(reference, _NO_LINE_NUMBER))
+    chosen = {"test_fk_homogeneous_transform", "test_jacobian_shape_and_values"}
+    tests = [t for t in collect(["warmup"]) if t.name in chosen]
+    results, log = runner._run(tests, str(tmp_path), ROOT, 1.0, isolate=isolate)
+    by_name = {r.test.name: r for r in results.values()}
+    feedback = by_name["test_fk_homogeneous_transform"].feedback
+    assert re.fullmatch(
+        r"your code raised ValueError: provoked \(warmup\.py, line \d+\)", feedback
+    ), feedback + "\n" + log[-3000:]
+    assert by_name["test_jacobian_shape_and_values"].passed

@@ -306,3 +306,28 @@ def test_plots_return_axes():
     assert plot.plot_learning_curve(other, np.arange(20.0), label="x", smooth=5) is other
     with pytest.raises(ValueError, match="extent"):
         plot.plot_grid(ax, np.zeros((3, 3)))
+
+
+def test_collision_profile_counts_and_restores():
+    """collision_profile times every collision call and puts the problem back, even on error."""
+    from labkit.planning.stats import collision_profile
+
+    problem = PlanningProblem.from_world(make_world("forest"))
+    original = problem._collision_batch
+
+    def three_edges(p):
+        return [p.edge_valid(p.start, p.goal), p.is_valid(p.start), p.is_valid(p.goal)]
+
+    profile = collision_profile(problem, three_edges)
+    assert profile.edge_checks == 1 and profile.result[1:] == [True, True]
+    assert profile.calls >= 3 and profile.checks >= 3
+    assert 0 < profile.collision_time <= profile.total_time
+    assert problem._collision_batch is original
+
+    def fails(p):
+        p.is_valid(p.start)
+        raise RuntimeError("planner bug")
+
+    with pytest.raises(RuntimeError, match="planner bug"):
+        collision_profile(problem, fails)
+    assert problem._collision_batch is original and problem.edge_valid(problem.start, problem.start)

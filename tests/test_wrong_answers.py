@@ -30,9 +30,7 @@ def test_every_topic_has_ten_wrong_answers():
 def test_wrong_answer_gets_its_feedback_both_ways(answer, tmp_path):
     folder = wrong_answers.build(answer, tmp_path / answer.name)
     reports = {
-        mode: grade(
-            folder, [answer.topic], isolate=isolate, processes=1, time_scale=TIME_SCALE
-        )
+        mode: grade(folder, [answer.topic], isolate=isolate, processes=1, time_scale=TIME_SCALE)
         for mode, isolate in (("isolated", True), ("in-process", False))
     }
     problems = [
@@ -40,7 +38,15 @@ def test_wrong_answer_gets_its_feedback_both_ways(answer, tmp_path):
         for mode, report in reports.items()
         for problem in wrong_answers.check_answer(answer, report)
     ]
-    assert not problems, "\n".join(problems)
+    died = [
+        mode
+        for mode, report in reports.items()
+        if "process died" in report.log + "".join(r.feedback for r in report.results)
+    ]
+    logs = "".join(
+        f"\n--- [{mode}] the end of pytest's output:\n{reports[mode].log[-4000:]}" for mode in died
+    )
+    assert not problems, "\n".join(problems) + logs
     verdicts = {
         mode: {r.test.name: r.passed for r in report.results} for mode, report in reports.items()
     }

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import signal
 import traceback
-from types import TracebackType
+from types import CodeType, TracebackType
 
 from labkit.submission import GraderInterrupt, SubmissionError, submission_file
 
@@ -30,6 +30,7 @@ __all__ = [
     "describe_exit",
     "time_limit_message",
     "truncate",
+    "with_line_numbers",
 ]
 
 #: longest feedback kept for one test (characters): a guard against a flood only — the
@@ -103,6 +104,51 @@ def time_limit_message(limit: float) -> str:
 def truncate(text: str, limit: int = MAX_FEEDBACK) -> str:
     """``text`` cut to ``limit`` characters, saying so."""
     return text if len(text) <= limit else text[: limit - 15].rstrip() + " … (truncated)"
+
+
+def _line_at(code: CodeType, offset: int) -> int:
+    """The source line of the last instruction at or before ``offset`` that has one."""
+    line = code.co_firstlineno
+    for start, _end, number in code.co_lines():
+        if start > offset:
+            break
+        if number is not None:
+            line = number
+    return line
+
+
+def with_line_numbers(error: BaseException) -> BaseException:
+    """``error`` (and the exceptions chained to it) with a line number in every traceback entry.
+
+    On CPython 3.11 an exception raised by a signal handler — the time limit's
+    ``SIGALRM`` — at an instruction that has no source line (a loop's backward
+    jump) leaves ``tb_lineno = None`` in that entry. pytest's report formatting
+    then fails with an internal error that ends the whole run, and feedback would
+    say "line None". Measured: 8 of 300 time-limit hits inside the Franka's
+    collision loop. Such entries get the line of the nearest instruction before.
+    """
+    seen: set[int] = set()
+    pending = [error]
+    while pending:
+        current = pending.pop()
+        if current is None or id(current) in seen:
+            continue
+        seen.add(id(current))
+        pending += [current.__cause__, current.__context__]
+        entries, tb = [], current.__traceback__
+        while tb is not None:
+            entries.append(tb)
+            tb = tb.tb_next
+        if all(entry.tb_lineno is not None for entry in entries):
+            continue
+        rebuilt = None
+        for entry in reversed(entries):
+            line = entry.tb_lineno
+            if line is None:
+                line = _line_at(entry.tb_frame.f_code, entry.tb_lasti)
+            rebuilt = TracebackType(rebuilt, entry.tb_frame, entry.tb_lasti, line)
+        current.with_traceback(rebuilt)
+    return error
 
 
 def _location(tb: TracebackType | None) -> tuple[tuple[str, int] | None, bool]:

@@ -44,7 +44,13 @@ from pathlib import Path
 import pytest
 
 from labkit import submission
-from labkit.grading.feedback import FixtureTimeLimitExceeded, TimeLimitExceeded, describe, truncate
+from labkit.grading.feedback import (
+    FixtureTimeLimitExceeded,
+    TimeLimitExceeded,
+    describe,
+    truncate,
+    with_line_numbers,
+)
 from labkit.grading.process import isolation_enabled
 from labkit.grading.stream import EventWriter
 
@@ -327,6 +333,10 @@ class _Grading:
     # ------------------------------------------------------------ feedback
     @pytest.hookimpl(wrapper=True)
     def pytest_runtest_makereport(self, item: pytest.Item, call: pytest.CallInfo):
+        if call.excinfo is not None:  # before pytest formats it (see with_line_numbers)
+            call.excinfo = pytest.ExceptionInfo.from_exception(
+                with_line_numbers(call.excinfo.value)
+            )
         report = yield
         outcome = item.stash.get(_OUTCOME, None)
         if outcome is None:

@@ -280,8 +280,10 @@ class _Worker:
         write_message(self.replies, {"kind": kind, **fields}, blobs)
 
     def error_fields(self, error: BaseException) -> dict:
+        from labkit.grading.feedback import with_line_numbers
         from labkit.submission import submission_file
 
+        with_line_numbers(error)
         where, raised_there = None, False
         for frame in traceback.extract_tb(error.__traceback__):
             info = submission_file(frame.filename)

@@ -15,7 +15,10 @@ finer resolution than the planner used.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from functools import lru_cache, partial
 from typing import TYPE_CHECKING
 
@@ -27,7 +30,28 @@ if TYPE_CHECKING:
     from labkit.robots.arm import FrankaArm
     from labkit.world2d import World2D
 
-__all__ = ["PlanningProblem", "format_q"]
+__all__ = ["CollisionTimer", "PlanningProblem", "format_q"]
+
+
+@dataclass
+class CollisionTimer:
+    """Calls of a problem's collision tests and the seconds spent in them."""
+
+    calls: int = 0
+    seconds: float = 0.0
+
+    def wrap(self, function: Callable) -> Callable:
+        """``function``, counted and timed into this timer."""
+
+        def timed(*args, **kwargs):
+            self.calls += 1
+            started = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - started
+
+        return timed
 
 
 def format_q(q: np.ndarray) -> str:
@@ -87,6 +111,12 @@ class PlanningProblem:
     row of a batch, or -1, checking rows in order and stopping there (e.g.
     :meth:`FrankaArm.first_collision`); without it, ``collision_batch`` is
     called on growing chunks of the batch.
+
+    ``edge_check`` (optional) tests a whole segment at once and returns
+    ``(free, configurations checked)``; when given, :meth:`edge_valid` asks it
+    instead of sampling the segment at ``resolution`` — for a test that
+    certifies every configuration along the segment, not only the sampled
+    ones (the arm's, see :meth:`from_arm`).
     """
 
     #: size of the first chunk when ``first_collision`` is emulated with ``collision_batch``
@@ -103,6 +133,7 @@ class PlanningProblem:
         *,
         exact_collision_batch: Callable[[np.ndarray], np.ndarray] | None = None,
         first_collision: Callable[[np.ndarray], int] | None = None,
+        edge_check: Callable[[np.ndarray, np.ndarray], tuple[bool, int]] | None = None,
         margin: float = 0.0,
         name: str = "problem",
         world: World2D | None = None,
@@ -128,6 +159,7 @@ class PlanningProblem:
         self._collision_batch = collision_batch
         self._exact_collision_batch = exact_collision_batch or collision_batch
         self._first_collision_fn = first_collision
+        self._edge_check = edge_check
         self.margin = float(margin)
         self.start = self._check_endpoint(start, "start")
         self.goal = self._check_endpoint(goal, "goal")
@@ -321,6 +353,10 @@ class PlanningProblem:
         if not ((q_b >= lower).all() and (q_b <= upper).all()):
             self.checks += 2  # q_a first, as in the order below
             return False
+        if self._edge_check is not None:
+            free, checked = self._edge_check(q_a, q_b)
+            self.checks += int(checked)
+            return bool(free)
         delta = q_b - q_a
         steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / self.resolution))
         points = q_a + _bisection_fractions(steps)[:, None] * delta
@@ -356,6 +392,24 @@ class PlanningProblem:
     def reset_counters(self) -> None:
         self.checks = 0
         self.edge_checks = 0
+
+    @contextmanager
+    def timed_collisions(self) -> Iterator[CollisionTimer]:
+        """Time every call of the collision tests while the ``with`` block runs.
+
+        The tests are wrapped for the block's duration and restored afterwards,
+        also when the block raises; the yielded :class:`CollisionTimer` holds the
+        calls and seconds (see :func:`labkit.planning.stats.collision_profile`).
+        """
+        timer = CollisionTimer()
+        saved = self._collision_batch, self._first_collision_fn, self._edge_check
+        self._collision_batch = timer.wrap(saved[0])
+        self._first_collision_fn = timer.wrap(saved[1]) if saved[1] is not None else None
+        self._edge_check = timer.wrap(saved[2]) if saved[2] is not None else None
+        try:
+            yield timer
+        finally:
+            self._collision_batch, self._first_collision_fn, self._edge_check = saved
 
     # --------------------------------------------------------------- metric
     def sample(self, rng: np.random.Generator) -> np.ndarray:

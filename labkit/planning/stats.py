@@ -61,29 +61,13 @@ def collision_profile(
     """
     if not isinstance(problem, PlanningProblem):
         raise TypeError(f"problem must be a PlanningProblem, got {type(problem).__name__}")
-    calls, spent = 0, 0.0
-
-    def timed(function: Callable) -> Callable:
-        def wrapper(*inner, **options):
-            nonlocal calls, spent
-            calls += 1
-            started = time.perf_counter()
-            try:
-                return function(*inner, **options)
-            finally:
-                spent += time.perf_counter() - started
-
-        return wrapper
-
-    saved = problem._collision_batch, problem._first_collision_fn
     problem.reset_counters()
-    problem._collision_batch = timed(saved[0])
-    if saved[1] is not None:
-        problem._first_collision_fn = timed(saved[1])
     started = time.perf_counter()
-    try:
-        result = plan(problem, *args, **kwargs)
-    finally:
-        total = time.perf_counter() - started
-        problem._collision_batch, problem._first_collision_fn = saved
-    return CollisionProfile(calls, problem.checks, problem.edge_checks, spent, total, result)
+    with problem.timed_collisions() as timer:
+        try:
+            result = plan(problem, *args, **kwargs)
+        finally:
+            total = time.perf_counter() - started
+    return CollisionProfile(
+        timer.calls, problem.checks, problem.edge_checks, timer.seconds, total, result
+    )
