@@ -1,11 +1,16 @@
 """RRT-Connect on the Franka: labkit's reference planner against OMPL's, on the same problems.
 
-Peers, measured in the same run, interleaved per problem (the order alternates):
+Peers, measured in the same run, interleaved per problem (the order rotates):
 - ``labkit``: ``solutions.planning.rrt_connect`` (step size 0.5) on the problem
-  ``PlanningProblem.from_arm(arm, start, goal, 0.05)`` gives a student (collision
-  test ``arm.in_collision_batch``, edges checked every 0.05 rad, Euclidean),
+  ``PlanningProblem.from_arm(arm, start, goal, 0.05)`` gives a student: the arm's sphere
+  model, edges certified free (``checker="spheres"``),
+- ``labkit-mj``: the same planner with ``checker="mujoco"`` (MuJoCo's test at points
+  0.05 rad apart, Euclidean; edges can graze between them),
 - ``ompl``: ``ompl.geometric.RRTConnect`` (``setRange(0.5)``) through the nanobind
-  bindings, its validity checker a Python callable.
+  bindings, its validity checker a Python callable doing MuJoCo's test (what a user would
+  pick instead),
+- ``ompl-sph``: the same OMPL planner with the sphere model: states checked by it, motions
+  by its certified ``edge_free`` (a ``MotionValidator`` subclass).
 
 Method. Both planners see the same MuJoCo collision test: ``mj_kinematics`` +
 ``mj_collision`` and "some contact has ``dist < 0``", plus the joint-limit test.
@@ -26,9 +31,11 @@ calls of the callback).
 After planning, every path is shortened with labkit's ``shortcut`` (100
 iterations, same seed) so lengths compare under the same post-processing;
 OMPL's own ``simplifySolution`` length is shown too. Every raw and shortened
-path is re-checked with ``labkit.planning.verify_path`` ("invalid (simpl)": raw or
+path is re-checked with ``labkit.planning.verify_path`` at 4x finer resolution with MuJoCo,
+reporting any penetration ("invalid (simpl)": raw or
 shortcut paths, in brackets OMPL's simplified paths, whose B-spline smoothing is only
-checked at 0.05 rad by OMPL).
+checked at 0.05 rad by OMPL); "deepest mm" is the deepest MuJoCo penetration over every
+raw and shortcut path of the row, at the same 4x finer resolution.
 
 Seeds: labkit's planner gets ``np.random.default_rng(seed * 1000 + pair)``; OMPL's
 global seed is set once (``ompl.util.RNG.setSeed``) and each planner draws its seed from
@@ -39,7 +46,7 @@ the OMPL bindings print ``nanobind: leaked ...`` lines on stderr; they are harml
 
 Problems: per scene, pair 0 is the scene's ``FRANKA_QUERIES`` entry; the others
 are drawn with a fixed seed: both ends uniform within the joint limits, collision
-free, the hand (``ee`` site) in the workspace in front of the robot
+free (for the sphere model, so for MuJoCo too), the hand (``ee`` site) in the workspace in front of the robot
 (0.2 <= x <= 0.8, |y| <= 0.5, 0.05 <= z <= 1.0 m, like the notebook queries), the
 ends 1.5 to 4.5 rad apart (the queries are 2.6 to 3.8) and the straight edge
 between them invalid, so there is something to plan.
@@ -56,6 +63,7 @@ import signal
 import sys
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from importlib import metadata
 from pathlib import Path as FilePath
 
@@ -69,6 +77,7 @@ if str(ROOT) not in sys.path:
 import labkit  # noqa: E402
 import solutions.planning as reference  # noqa: E402
 from labkit.planning import FRANKA_QUERIES, PlanningProblem, verify_path  # noqa: E402
+from labkit.planning.problem import sphere_model  # noqa: E402
 from labkit.robots.arm import FrankaArm  # noqa: E402
 
 try:
@@ -102,6 +111,7 @@ class Run:
     simplified: float = math.nan  # after OMPL's simplifySolution (OMPL only)
     invalid: list[str] = field(default_factory=list)  # verify_path: raw and labkit-shortcut paths
     invalid_simplified: list[str] = field(default_factory=list)  # OMPL's simplified path
+    deepest: float = 0.0  # deepest MuJoCo penetration (m) of the raw and shortcut paths
 
 
 # ------------------------------------------------------------ validity checks
@@ -136,6 +146,52 @@ class OmplChecker:
         )
 
 
+class OmplSphereChecker:
+    """OMPL's validity callback with labkit's sphere model (bounds + ``in_collision``)."""
+
+    def __init__(self, arm: FrankaArm, space: ob.RealVectorStateSpace):
+        self.model = sphere_model(arm)
+        self.space = space
+        self.calls = 0
+
+    def __call__(self, state) -> bool:
+        self.calls += 1
+        if not self.space.satisfiesBounds(state):
+            return False
+        return not self.model.in_collision(
+            np.array([state[0], state[1], state[2], state[3], state[4], state[5], state[6]])
+        )
+
+
+class OmplSphereMotions(ob.MotionValidator):
+    """OMPL's motion check by the sphere model's certified ``edge_free`` (ends: the callback)."""
+
+    def __init__(self, info: ob.SpaceInformation, checker: OmplSphereChecker):
+        super().__init__(info)
+        self.checker = checker
+
+    def checkMotion(self, s1, s2, *rest) -> bool:
+        a = np.array([s1[i] for i in range(7)])
+        b = np.array([s2[i] for i in range(7)])
+        if not self.checker(s2):
+            return False
+        check = self.checker.model.edge_free(a, b, resolution=RESOLUTION)
+        self.checker.calls += check.checked
+        return check.free
+
+
+def deepest_penetration(arm: FrankaArm, waypoints, resolution: float) -> float:
+    """The deepest MuJoCo contact (m, >= 0) along a path sampled every ``resolution`` rad."""
+    waypoints = np.asarray(waypoints, dtype=float)
+    deepest = 0.0
+    for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
+        steps = max(1, math.ceil(float(np.linalg.norm(b - a)) / resolution))
+        for t in np.linspace(0.0, 1.0, steps + 1):
+            for _, _, depth in arm.contacts(a + t * (b - a)):
+                deepest = max(deepest, -depth)
+    return deepest
+
+
 # ------------------------------------------------------------------- problems
 def draw_pairs(arm: FrankaArm, scene: str, count: int, seed: int) -> list[tuple[np.ndarray, ...]]:
     """``count`` start/goal pairs: the scene's notebook query, then drawn ones (see the top)."""
@@ -148,7 +204,7 @@ def draw_pairs(arm: FrankaArm, scene: str, count: int, seed: int) -> list[tuple[
             q = arm.random_configuration(rng)
             hand = arm.fk(q)[0]
             if np.all(hand >= WORKSPACE[0]) and np.all(hand <= WORKSPACE[1]):
-                if not arm.in_collision(q):
+                if probe.is_valid(q):  # valid for the spheres (and so for MuJoCo)
                     return q
 
     while len(pairs) < count:
@@ -160,7 +216,9 @@ def draw_pairs(arm: FrankaArm, scene: str, count: int, seed: int) -> list[tuple[
     return pairs[:count]
 
 
-def ompl_setup(arm: FrankaArm, start, goal) -> tuple[og.SimpleSetup, OmplChecker]:
+def ompl_setup(
+    arm: FrankaArm, start, goal, spheres: bool = False
+) -> tuple[og.SimpleSetup, OmplChecker | OmplSphereChecker]:
     space = ob.RealVectorStateSpace(7)
     bounds = ob.RealVectorBounds(7)
     for i in range(7):
@@ -168,10 +226,14 @@ def ompl_setup(arm: FrankaArm, start, goal) -> tuple[og.SimpleSetup, OmplChecker
         bounds.setHigh(i, float(arm.upper[i]))
     space.setBounds(bounds)
     setup = og.SimpleSetup(space)
-    checker = OmplChecker(arm, space)
+    checker = OmplSphereChecker(arm, space) if spheres else OmplChecker(arm, space)
     setup.setStateValidityChecker(checker)
     info = setup.getSpaceInformation()
     info.setStateValidityCheckingResolution(RESOLUTION / space.getMaximumExtent())
+    if spheres:
+        motions = OmplSphereMotions(info, checker)
+        info.setMotionValidator(motions)
+        checker.motions = motions  # kept alive with the checker
     planner = og.RRTConnect(info)
     planner.setRange(STEP_SIZE)
     setup.setPlanner(planner)
@@ -242,9 +304,15 @@ def _out_of_time(signum: int, frame: object) -> None:
 
 
 def run_labkit(
-    arm: FrankaArm, start, goal, seed: int, time_limit: float, checked: PlanningProblem
+    arm: FrankaArm,
+    start,
+    goal,
+    seed: int,
+    time_limit: float,
+    checked: PlanningProblem,
+    checker: str = "spheres",
 ) -> Run:
-    problem = PlanningProblem.from_arm(arm, start, goal, RESOLUTION)
+    problem = PlanningProblem.from_arm(arm, start, goal, RESOLUTION, checker=checker)
     rng = np.random.default_rng(seed)
     timer = hasattr(signal, "setitimer")  # else (Windows) max_iterations is the only limit
     previous = signal.signal(signal.SIGALRM, _out_of_time) if timer else None
@@ -271,13 +339,22 @@ def run_labkit(
         short = reference.shortcut(checked, path, np.random.default_rng(seed), SHORTCUT_ITERATIONS)
         run.shortcut = short.length()
         run.invalid = verify(checked, path, "raw") + verify(checked, short, "shortcut")
+        run.deepest = max(
+            deepest_penetration(arm, w, RESOLUTION / 4) for w in (path.waypoints, short.waypoints)
+        )
     return run
 
 
 def run_ompl(
-    arm: FrankaArm, start, goal, seed: int, time_limit: float, checked: PlanningProblem
+    arm: FrankaArm,
+    start,
+    goal,
+    seed: int,
+    time_limit: float,
+    checked: PlanningProblem,
+    spheres: bool = False,
 ) -> Run:
-    setup, checker = ompl_setup(arm, start, goal)
+    setup, checker = ompl_setup(arm, start, goal, spheres)
     checker.calls = 0
     started = time.perf_counter()
     setup.solve(time_limit)
@@ -294,7 +371,19 @@ def run_ompl(
         run.simplified = float(setup.getSolutionPath().length())
         run.invalid = verify(checked, raw, "raw") + verify(checked, short, "shortcut")
         run.invalid_simplified = verify(checked, simplified, "simplified")
+        run.deepest = max(
+            deepest_penetration(arm, w, RESOLUTION / 4) for w in (raw, short.waypoints)
+        )
     return run
+
+
+#: the rows of the table: name → how to run it
+PLANNERS = {
+    "labkit": run_labkit,
+    "labkit-mj": partial(run_labkit, checker="mujoco"),
+    "ompl": run_ompl,
+    "ompl-sph": partial(run_ompl, spheres=True),
+}
 
 
 # ---------------------------------------------------------------------- table
@@ -308,31 +397,37 @@ def _fmt(value: float, width: int) -> str:
 
 
 def table(title: str, runs: dict[str, list[Run]]) -> list[str]:
-    lab, omp = runs["labkit"], runs["ompl"]
-    both = [k for k in range(len(lab)) if lab[k].solved and omp[k].solved]
+    rows = list(runs.values())
+    count = len(rows[0])
+    both = [k for k in range(count) if all(rs[k].solved for rs in rows)]
     lines = [
-        f"{title}: {len(lab)} problems",
-        f"{'planner':8s} {'solved':>7s} {'t med ms':>9s} {'t p90 ms':>9s} {'checks med':>10s} "
-        f"{'len raw':>8s} {'len short':>9s} {'len OMPL-simpl':>14s} {'invalid (simpl)':>15s}",
+        f"{title}: {count} problems",
+        f"{'planner':9s} {'solved':>7s} {'t med ms':>9s} {'t p90 ms':>9s} {'checks med':>10s} "
+        f"{'len raw':>8s} {'len short':>9s} {'len OMPL-simpl':>14s} {'invalid (simpl)':>15s} "
+        f"{'deepest mm':>10s}",
     ]
     for name, rs in runs.items():
         times = [r.time for r in rs]
         lines.append(
-            f"{name:8s} {sum(r.solved for r in rs):3d}/{len(rs):<3d} "
+            f"{name:9s} {sum(r.solved for r in rs):3d}/{len(rs):<3d} "
             f"{1e3 * np.median(times):9.1f} {1e3 * np.percentile(times, 90):9.1f} "
             f"{np.median([r.checks for r in rs]):10.0f} "
             f"{_fmt(median(rs[k].length for k in both), 8)} "
             f"{_fmt(median(rs[k].shortcut for k in both), 9)} "
             f"{_fmt(median(rs[k].simplified for k in both), 14)} "
-            f"{sum(bool(r.invalid) for r in rs):9d} ({sum(bool(r.invalid_simplified) for r in rs)})"
+            f"{sum(bool(r.invalid) for r in rs):9d} ({sum(bool(r.invalid_simplified) for r in rs)}) "
+            f"{1e3 * max(r.deepest for r in rs):10.2f}"
         )
-    ratios = [a.time / b.time for a, b in zip(lab, omp, strict=True)]
-    lines.append(
-        f"time labkit/OMPL: median of per-problem ratios {np.median(ratios):.2f} "
-        f"(p10 {np.percentile(ratios, 10):.2f}, p90 {np.percentile(ratios, 90):.2f}), "
-        f"ratio of medians {np.median([r.time for r in lab]) / np.median([r.time for r in omp]):.2f}"
-        f"; checks labkit/OMPL median {np.median([a.checks / b.checks for a, b in zip(lab, omp, strict=True)]):.2f}"
-    )
+    omp = runs["ompl"]
+    for name, rs in runs.items():
+        if name == "ompl":
+            continue
+        ratios = [a.time / b.time for a, b in zip(rs, omp, strict=True)]
+        lines.append(
+            f"time {name}/ompl: median of per-problem ratios {np.median(ratios):.2f} "
+            f"(p10 {np.percentile(ratios, 10):.2f}, p90 {np.percentile(ratios, 90):.2f}), "
+            f"ratio of medians {np.median([r.time for r in rs]) / np.median([r.time for r in omp]):.2f}"
+        )
     return lines
 
 
@@ -365,23 +460,24 @@ def main() -> None:
     )
     print()
 
-    everything: dict[str, list[Run]] = {"labkit": [], "ompl": []}
+    everything: dict[str, list[Run]] = {name: [] for name in PLANNERS}
     for scene in args.scenes:
         arm = labkit.load_arm(scene)
-        runs: dict[str, list[Run]] = {"labkit": [], "ompl": []}
+        runs: dict[str, list[Run]] = {name: [] for name in PLANNERS}
         for k, (start, goal) in enumerate(draw_pairs(arm, scene, pairs, args.seed)):
             checked = PlanningProblem.from_arm(arm, start, goal, RESOLUTION)
             seed = args.seed * 1000 + k
-            order = ("labkit", "ompl") if k % 2 == 0 else ("ompl", "labkit")
+            names = list(PLANNERS)
+            order = names[k % len(names) :] + names[: k % len(names)]
             for name in order:
-                planner = run_labkit if name == "labkit" else run_ompl
-                runs[name].append(planner(arm, start, goal, seed, args.time_limit, checked))
+                runs[name].append(PLANNERS[name](arm, start, goal, seed, args.time_limit, checked))
             if args.verbose:
-                lab, omp = runs["labkit"][-1], runs["ompl"][-1]
                 print(
                     f"  {scene} {k:2d}: |goal-start| {np.linalg.norm(goal - start):.2f}  "
-                    f"labkit {lab.solved:d} {1e3 * lab.time:7.1f} ms {lab.checks:6d} checks  "
-                    f"ompl {omp.solved:d} {1e3 * omp.time:7.1f} ms {omp.checks:6d} checks"
+                    + "  ".join(
+                        f"{name} {runs[name][-1].solved:d} {1e3 * runs[name][-1].time:7.1f} ms"
+                        for name in PLANNERS
+                    )
                 )
             for name in order:
                 run = runs[name][-1]

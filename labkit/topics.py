@@ -49,13 +49,26 @@ TOPICS: tuple[Topic, ...] = (
     Topic(
         "warmup",
         "00_getting_started",
-        library=("labkit.robots.arm", "labkit.robots.quadruped", "labkit.viz.render"),
+        library=(
+            "labkit.robots.arm",
+            "labkit.robots.quadruped",
+            "labkit.viz.render",
+            "labkit.viz.arm_views",
+        ),
         benchmarks=("benchmarks/render.py",),
     ),
     Topic(
         "planning",
         "01_sampling_planning",
-        library=("labkit.planning", "labkit.planning.stats", "labkit.world2d", "labkit.viz.plot"),
+        library=(
+            "labkit.planning",
+            "labkit.planning.stats",
+            "labkit.world2d",
+            "labkit.viz.plot",
+            "labkit.viz.compare",
+            "labkit.viz.explore",
+            "labkit.viz.arm_views",
+        ),
         benchmarks=("benchmarks/planning.py", "benchmarks/collision.py"),
     ),
     Topic(

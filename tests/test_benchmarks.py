@@ -1,6 +1,7 @@
 # labkit: instructor-only
 # (benchmarks/ is not part of the student bundle)
-"""Smoke test of benchmarks/planning.py: it runs and prints its table (no timing assertions).
+"""Smoke tests of benchmarks/planning.py and benchmarks/trajopt_geometry.py: they run and print
+their tables (no timing assertions).
 
 OMPL is in the ``bench`` extra, not ``dev``, so where it is missing (CI) the test is skipped.
 """
@@ -35,5 +36,19 @@ def test_planning_benchmark_runs() -> None:
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "table_clutter: 1 problems" in result.stdout, result.stdout
-    assert "planner   solved  t med ms" in result.stdout, result.stdout
-    assert "time labkit/OMPL" in result.stdout, result.stdout
+    assert "planner    solved  t med ms" in result.stdout, result.stdout
+    for row in ("labkit", "labkit-mj", "ompl-sph"):
+        assert f"time {row}/ompl" in result.stdout, result.stdout
+
+
+def test_trajopt_geometry_benchmark_runs() -> None:
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "trajopt_geometry.py"), "--repeats", "3"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "casadi clearance, mapped" in result.stdout, result.stdout
+    assert "numpy clearance" in result.stdout, result.stdout

@@ -18,6 +18,7 @@ from labkit.submission import ROOT
 LAYERS = (
     ("base", ("labkit.validation", "labkit.submission", "labkit.returns", "labkit.topics")),
     ("robots", ("labkit.robots",)),
+    ("geometry", ("labkit.geometry",)),
     ("topics", ("labkit.world2d", "labkit.planning", "labkit.reactive")),
     ("viewing", ("labkit.viz",)),
     ("package", ("labkit",)),  # labkit/__init__.py: the public names (the worker loads them)

@@ -292,6 +292,72 @@ def test_arm_problem_names_colliding_geoms_and_verifies():
     assert any("waypoint 1" in p and "table" in p for p in problems), problems
 
 
+#: the issue's graze: between two configurations 0.05 rad apart that MuJoCo finds free,
+#: the hand goes 3.4 mm into the pillar (mid-edge)
+PILLAR = labkit.Box((0.6, 0.14, 0.55), (0.03, 0.03, 0.3), name="pillar")
+GRAZE = (
+    np.array([0.9721, -0.2666, -0.4509, -1.4137, -0.9281, 2.5834, 0.1761]),
+    np.array([0.7294, -0.1244, -0.7682, -1.3765, -1.1111, 2.3966, 0.1548]),
+)
+
+
+def test_arm_edges_are_certified_and_the_checker_is_named():
+    arm = labkit.load_arm("table", obstacles=[PILLAR])
+    sampled = PlanningProblem.from_arm(arm, *GRAZE, checker="mujoco")
+    certified = PlanningProblem.from_arm(arm, *GRAZE)
+    assert sampled.edge_valid(*GRAZE), "the sampled check should miss this graze"
+    assert not certified.edge_valid(*GRAZE)
+    problems = verify_path(certified, list(GRAZE))
+    assert len(problems) == 1 and "hand_c1–pillar" in problems[0], problems
+    with pytest.raises(ValueError, match="valid checkers: spheres, mujoco"):
+        PlanningProblem.from_arm(arm, *GRAZE, checker="vamp")
+    with pytest.raises(ValueError, match="depth_tolerance must be >= 0"):
+        PlanningProblem.from_arm(arm, *GRAZE, depth_tolerance=-1)
+
+
+def test_certified_edges_are_free_for_mujoco():
+    """Every edge the sphere checker accepts is free at 200 points under MuJoCo; some are
+    accepted (random short edges from the notebook's table_clutter start)."""
+    from labkit.planning import franka_problem
+
+    problem = franka_problem("table_clutter")
+    rng = np.random.default_rng(7)
+    accepted = 0
+    for _ in range(60):
+        q_a = problem.start + rng.normal(scale=0.3, size=7)
+        q_b = q_a + rng.normal(scale=0.3, size=7)
+        if not (problem.is_valid(q_a) and problem.edge_valid(q_a, q_b)):
+            continue
+        accepted += 1
+        points = q_a + np.linspace(0, 1, 200)[:, None] * (q_b - q_a)
+        assert not problem.arm.in_collision_batch(points).any()
+    assert accepted >= 8, accepted  # measured: 17 of 60 (29 start valid)
+
+
+def test_a_configuration_only_the_spheres_reject_is_explained():
+    arm = labkit.load_arm("table_clutter")
+    problem = PlanningProblem.from_arm(arm, arm.home, arm.home)
+    rng = np.random.default_rng(1)
+    for _ in range(5000):  # measured: the first is draw 103
+        q = arm.random_configuration(rng)
+        if not arm.in_collision(q) and not problem.is_valid(q):
+            break
+    else:
+        pytest.fail("no configuration that MuJoCo accepts and the spheres reject")
+    assert re.fullmatch(r"within the safety spheres \(2 mm\) of \S+–\S+.*", problem.explain(q))
+
+
+def test_arm_problems_pickle_small_and_keep_certifying():
+    import pickle
+
+    arm = labkit.load_arm("table", obstacles=[PILLAR])
+    problem = PlanningProblem.from_arm(arm, *GRAZE)
+    data = pickle.dumps(problem)
+    assert len(data) < 100_000, len(data)  # the sphere model (8.6 MB with its grid) stays home
+    copy = pickle.loads(data)
+    assert not copy.edge_valid(*GRAZE) and copy.is_valid(GRAZE[0])
+
+
 # --------------------------------------------------------------------- plots
 def test_plots_return_axes():
     ax = Figure().add_subplot()

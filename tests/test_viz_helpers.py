@@ -1,6 +1,9 @@
-"""Library helpers that notebook 02 calls: a field plot, a run video, clearance along a run."""
+"""Library helpers that the notebooks call: notebook 00's arm views, notebook 01's planning plots,
+comparison and explorer, notebook 02's field plot, run video and clearance along a run."""
 
 from __future__ import annotations
+
+import re
 
 import matplotlib
 
@@ -12,9 +15,17 @@ import pytest  # noqa: E402
 
 import labkit  # noqa: E402
 from labkit import reactive  # noqa: E402
-from labkit.viz import render  # noqa: E402
-from labkit.viz.plot import plot_field  # noqa: E402
-from labkit.world2d import make_world  # noqa: E402
+from labkit.planning import Path, PlanningProblem, franka_problem  # noqa: E402
+from labkit.viz import arm_views, render  # noqa: E402
+from labkit.viz.compare import compare_planners  # noqa: E402
+from labkit.viz.explore import explore_planner, plot_tree_plan  # noqa: E402
+from labkit.viz.plot import (  # noqa: E402
+    plot_configuration_space,
+    plot_convergence,
+    plot_field,
+    plot_plan,
+)
+from labkit.world2d import Circle, TwoLinkArm, World2D, make_world  # noqa: E402
 
 
 def test_plot_field_draws_contours_arrows_and_paths():
@@ -54,3 +65,206 @@ def test_run_video_and_clearance_along_a_run():
     assert np.all(gaps > 0.2)  # the hand stays about 22 cm above the table here
     with pytest.raises(ValueError, match="distance must be positive"):
         render.look_at((0, 0, 0), 0.0, 0, 0)
+
+
+# ------------------------------------------------------- notebook 01: plots
+def _figure_axes(count: int = 1):
+    figure = plt.figure()
+    return [figure.add_subplot(1, count, k + 1) for k in range(count)]
+
+
+def _straight_tree(problem, rng, step_size=0.5):
+    """A tree planner for tests: a chain of nodes ``step_size`` apart from start to goal."""
+    gap = np.linalg.norm(problem.goal - problem.start)
+    steps = int(np.ceil(gap / step_size))
+    nodes = np.linspace(problem.start, problem.goal, steps + 1)
+    stats = {"nodes": nodes, "parents": np.arange(-1, steps), "time": 0.002, "seed": rng}
+    return Path(nodes, stats)
+
+
+def test_two_link_configuration_space_is_drawn_next_to_the_arm():
+    workspace = World2D((-2, -2), (2, 2), [Circle((1.1, 1.0), 0.35, "disc")], "workspace")
+    arm = TwoLinkArm((1.0, 0.8))
+    poses = [[0.3, 0.4], [1.2, -0.9], [-0.6, 1.5]]
+    cspace = arm.configuration_space(workspace, cells=90)
+    left, right = plot_configuration_space(workspace, arm, poses, cspace, axes=_figure_axes(2))
+    assert len(left.lines) == 3  # one polyline (base, elbow, hand) per pose
+    np.testing.assert_allclose(left.lines[0].get_xydata(), arm.joints(poses[0])[0])
+    assert len(right.images) == 1 and len(right.lines) == 3  # the C-obstacle, one dot per pose
+    image = right.images[0]
+    np.testing.assert_allclose(image.get_extent(), (-np.pi, np.pi, -np.pi, np.pi))
+    np.testing.assert_array_equal(image.get_array(), cspace.occupied.T)  # [θ2, θ1]: θ1 across
+    np.testing.assert_allclose(right.get_xlim(), (-np.pi, np.pi))
+    assert "disc" in left.get_title() and "C-obstacle" in right.get_title()
+    plt.close("all")
+
+
+def test_plot_plan_draws_what_the_planner_built():
+    maze = make_world("maze")
+    grid = maze.occupancy_grid(0.5)
+    closed = np.zeros(grid.shape, dtype=bool)
+    closed[:4, :3] = True
+    waypoints = np.array([maze.start, [1.5, 8.5], [3.5, 8.5], maze.goal])
+    ax_grid, ax_tree, ax_map, ax_none = _figure_axes(4)
+
+    plot_plan(ax_grid, maze, Path(waypoints, {"closed": closed, "expanded": 12}), grid, "h = 0.5")
+    assert len(ax_grid.images) == 2  # the occupancy grid and the expanded cells
+    np.testing.assert_array_equal(ax_grid.images[1].get_array(), closed.T.astype(float))
+    assert ax_grid.get_title().startswith("h = 0.5: length ") and "12 cells" in ax_grid.get_title()
+
+    problem = PlanningProblem.from_world(make_world("empty"))
+    tree = _straight_tree(problem, None, step_size=1.0)
+    plot_plan(ax_tree, make_world("empty"), tree, label="seed 0")
+    segments = ax_tree.collections[0].get_segments()
+    assert len(segments) == len(tree.waypoints) - 1  # one edge per node but the root
+    assert f"{len(tree.waypoints)} nodes, 2 ms" in ax_tree.get_title()
+
+    nodes = np.array([[1.0, 1], [2, 2], [3, 1], [9, 9]])
+    roadmap = Path(nodes[[0, 1, 3]], {"nodes": nodes, "edges": [[0, 1], [1, 2], [1, 3]]})
+    plot_plan(ax_map, make_world("empty"), roadmap)
+    assert len(ax_map.collections[0].get_segments()) == 3  # edges, not a tree of parents
+    np.testing.assert_allclose(ax_map.lines[-1].get_xydata(), nodes[[0, 1, 3]])  # the path
+
+    plot_plan(ax_none, maze, None, label="h = 0.8")
+    assert ax_none.get_title() == "h = 0.8: no path"
+    assert not ax_none.collections and not ax_none.images
+    plt.close("all")
+
+
+def test_plot_plan_puts_a_long_title_on_two_lines():
+    (ax,) = _figure_axes()
+    path = Path(np.array([[1.0, 1], [9, 9]]), {"nodes": np.zeros((1001, 2)), "time": 0.256})
+    plot_plan(ax, make_world("empty"), path, label="RRT* (1000 iterations)")
+    assert ax.get_title() == "RRT* (1000 iterations)\nlength 11.31, 1001 nodes, 256 ms"
+    plt.close("all")
+
+
+def test_plot_convergence_draws_lengths_and_references():
+    (ax,) = _figure_axes()
+    paths = {1000: Path(np.array([[0.0, 0], [3, 4]])), 250: None, 500: Path([[0.0, 0], [6, 8]])}
+    plot_convergence(ax, paths, label="RRT*", references={"RRT": 12.0, "optimum": 4.5})
+    budgets, lengths = ax.lines[0].get_data()
+    np.testing.assert_array_equal(budgets, [250, 500, 1000])  # sorted by budget
+    np.testing.assert_array_equal(lengths, [np.nan, 10.0, 5.0])  # None is a gap
+    assert [line.get_ydata()[0] for line in ax.lines[1:]] == [12.0, 4.5]
+    assert ax.get_xscale() == "log"
+    np.testing.assert_array_equal(ax.get_xticks(), [250, 500, 1000])  # also the one without a path
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["RRT*", "RRT", "optimum"]
+    with pytest.raises(ValueError, match="at least one iteration budget"):
+        plot_convergence(ax, {})
+    plt.close("all")
+
+
+# ------------------------------------------------- notebook 01: comparisons
+def test_compare_planners_counts_verifies_and_shortcuts():
+    maze = PlanningProblem.from_world(make_world("maze"))
+    seen = []
+
+    def straight(problem, rng):  # through the walls: verify_path rejects it
+        seen.append(rng.integers(1000))
+        problem.edge_valid(problem.start, problem.goal)
+        return Path(np.array([problem.start, problem.goal]))
+
+    def around(problem, rng):  # the maze's corridors, valid
+        problem.is_valid_batch(np.zeros((7, 2)) + 1)
+        points = [maze.start, (1, 8.5), (2.75, 8.5), (2.75, 1.5), (6, 1.5), (6, 8.5), (9.6, 8.5)]
+        return Path(np.array([*points, (9.6, 1), maze.goal]))
+
+    def never(problem, rng):
+        return None
+
+    def halve(problem, path, rng):  # a "shortcut" that keeps only the ends: invalid here
+        return Path(path.waypoints[[0, -1]])
+
+    result = compare_planners(maze, {"straight": straight, "around": around, "none": never}, [4, 5])
+    assert seen == [np.random.default_rng(s).integers(1000) for s in (4, 5)]  # one rng per seed
+    rows = {r.name: r for r in result.rows}
+    assert [r.solved for r in result.rows] == [0, 2, 0] and rows["around"].runs == 2
+    assert rows["around"].checks == 7  # counters reset per run: one run's checks, not the sum
+    assert rows["straight"].checks > 0 and np.isnan(rows["straight"].length)
+    assert (
+        len(rows["straight"].problems) == 2 and "seed 4: segment 0" in rows["straight"].problems[0]
+    )
+    np.testing.assert_allclose(rows["around"].length, Path(around(maze, None).waypoints).length())
+    assert np.isnan(rows["around"].shortcut_length)  # no shortcut given
+    table = str(result).splitlines()
+    assert table[0].split() == ["planner", "solved", "time", "(ms)", "checks", "length"]
+    assert table[2].split()[:2] == ["around", "2/2"] and table[2].split()[-2] == "→"
+    assert table[4].startswith("  straight: seed 4: segment 0")
+
+    shortened = compare_planners(maze, {"around": around}, [0], shortcut=halve)
+    assert shortened.row("around").solved == 1 and np.isnan(shortened.row("around").shortcut_length)
+    assert "after shortcut" in shortened.row("around").problems[0]
+    with pytest.raises(ValueError, match="planners: 'around'"):
+        shortened.row("RRT")
+    with pytest.raises(ValueError, match="at least one planner and one seed"):
+        compare_planners(maze, {"around": around}, seeds=[])
+    with pytest.raises(TypeError, match="PlanningProblem"):
+        compare_planners(make_world("maze"), {"around": around})
+
+
+# --------------------------------------------------- notebook 01: explorer
+def test_tree_plan_explorer_draws_the_start_values_unattended():
+    calls = []
+
+    def planner(problem, rng, step_size):
+        calls.append((problem.name, step_size))
+        return _straight_tree(problem, rng, step_size)
+
+    explore_planner(planner, worlds=("empty", "maze"), seed=(0, 5, 3), step_size=(0.1, 2, 0.5))
+    assert calls == [("empty", 0.5)]  # no widgets under pytest: one picture, the start values
+    ax = plt.gcf().axes[0]
+    assert ax.get_title().startswith("seed 3, step 0.5\nlength 11.31")  # long: two lines
+    assert len(ax.collections[0].get_segments()) == 23  # ceil(11.31 / 0.5) edges
+    plt.close("all")
+    with pytest.raises(ValueError, match="valid worlds: empty, maze"):
+        plot_tree_plan(planner, "mase", 0, 0.5)
+    with pytest.raises(ValueError, match=r"step_size must be \(minimum, maximum, start\)"):
+        explore_planner(planner, step_size=(0.1, 2.0, 3.0))
+    with pytest.raises(ValueError, match="worlds must be names among"):
+        explore_planner(planner, worlds=("moon",))
+
+
+# ------------------------------------------------ notebooks 00, 01: the arm
+def test_hold_video_falls_without_torques_and_holds_with_gravity_compensation():
+    arm = labkit.load_arm("empty", actuation="torque")
+    falling = arm_views.hold_video(arm, lambda q: np.zeros(7), 0.5, width=64, height=48)
+    assert falling.frames.shape == (10, 48, 64, 3)
+    assert falling.drift > 0.3  # measured 0.72 rad after 0.5 s
+    holding = arm_views.hold_video(arm, arm.gravity_torques, 0.5, width=64, height=48)
+    assert holding.drift < 1e-4  # measured 3.3e-7 rad with MuJoCo's own gravity torques
+    changed = np.abs(falling.frames[-1].astype(int) - holding.frames[-1]).sum(axis=-1) > 40
+    assert changed.sum() > 50  # measured 116 of 3072 pixels: the fallen arm is elsewhere
+    with pytest.raises(ValueError, match="7 finite joint torques"):
+        arm_views.hold_video(arm, lambda q: np.zeros(3), 0.1, width=64, height=48)
+    with pytest.raises(ValueError, match="actuation='torque'"):
+        arm_views.hold_video(labkit.load_arm("empty"), arm.gravity_torques, 0.1)
+
+
+def test_pose_sliders_show_home_once_unattended(capsys):
+    arm = labkit.load_arm("table")
+    arm.set_q(arm.home + 0.1)
+    arm_views.pose_sliders(arm, width=64, height=48)
+    out = capsys.readouterr().out
+    assert out.count("ee position:") == 1 and "64×48 image" in out
+    np.testing.assert_allclose(arm.q, arm.home)  # the sliders start at home
+    shown = re.search(r"ee position: \[([^\]]*)\]   in collision: False", out)
+    np.testing.assert_allclose(np.array(shown[1].split(), float), arm.fk(arm.home)[0], atol=1e-6)
+
+
+def test_plot_queries_pictures_start_above_goal():
+    problems = {scene: franka_problem(scene) for scene in ("table_clutter", "shelf")}
+    before = {scene: p.arm.q for scene, p in problems.items()}
+    figure = arm_views.plot_queries(
+        problems, camera={"table_clutter": "front", "shelf": "back"}, width=64, height=48
+    )
+    axes = np.array(figure.axes).reshape(2, 2)
+    assert [ax.get_title() for ax in axes[:, 1]] == ["shelf: start", "shelf: goal"]
+    pictures = [[ax.images[0].get_array() for ax in row] for row in axes]
+    assert pictures[0][0].shape == (48, 64, 3)
+    assert np.abs(pictures[0][0].astype(int) - pictures[1][0]).sum() > 0  # start ≠ goal
+    for scene, p in problems.items():
+        np.testing.assert_array_equal(p.arm.q, before[scene])  # the arms are left alone
+    with pytest.raises(ValueError, match="not arm problems"):
+        arm_views.plot_queries({"maze": PlanningProblem.from_world(make_world("maze"))})
+    plt.close("all")

@@ -14,8 +14,10 @@ finer resolution than the planner used.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -24,13 +26,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from labkit.geometry.arm_model import ArmSphereModel
 from labkit.validation import as_configuration, as_configurations
 
 if TYPE_CHECKING:
     from labkit.robots.arm import FrankaArm
     from labkit.world2d import World2D
 
-__all__ = ["CollisionTimer", "PlanningProblem", "format_q"]
+__all__ = ["CollisionTimer", "PlanningProblem", "format_q", "sphere_model"]
 
 
 @dataclass
@@ -67,6 +70,117 @@ def _closer_than(world: World2D, margin: float, qs: np.ndarray) -> np.ndarray:
 def _penetrates(arm: FrankaArm, depth: float, qs: np.ndarray) -> np.ndarray:
     """Flags (N,): some contact of the arm at ``q`` penetrates deeper than ``depth``."""
     return np.array([any(d < -depth for _, _, d in arm.contacts(q)) for q in qs], dtype=bool)
+
+
+#: what PlanningProblem.from_arm can check with
+_ARM_CHECKERS = ("spheres", "mujoco")
+#: sphere models by scene geometry: built once each (0.15 s; 8.6 MB with its distance grid)
+_SPHERE_MODELS: OrderedDict[str, ArmSphereModel] = OrderedDict()
+_SPHERE_MODELS_KEPT = 8
+
+
+def _scene_key(arm: FrankaArm) -> str:
+    """A digest of everything the sphere model reads: the model's geometry and the poses of
+    moving obstacles and fingers in ``arm.data``."""
+    model, data = arm.model, arm.data
+    digest = hashlib.sha1()
+    for array in (
+        model.geom_type,
+        model.geom_size,
+        model.geom_pos,
+        model.geom_quat,
+        model.geom_contype,
+        model.geom_conaffinity,
+        model.body_pos,
+        model.body_quat,
+        data.mocap_pos,
+        data.mocap_quat,
+    ):
+        digest.update(np.ascontiguousarray(array).tobytes())
+    return digest.hexdigest()
+
+
+def sphere_model(arm: FrankaArm) -> ArmSphereModel:
+    """The :class:`~labkit.geometry.arm_model.ArmSphereModel` of ``arm``'s scene as it is now,
+    shared by every arm with the same geometry (built on first use)."""
+    key = _scene_key(arm)
+    model = _SPHERE_MODELS.get(key)
+    if model is None:
+        model = _SPHERE_MODELS[key] = ArmSphereModel.from_arm(arm)
+        while len(_SPHERE_MODELS) > _SPHERE_MODELS_KEPT:
+            _SPHERE_MODELS.popitem(last=False)
+    else:
+        _SPHERE_MODELS.move_to_end(key)
+    return model
+
+
+class _SphereChecker:
+    """The checks of an arm problem under its sphere model (see ``PlanningProblem.from_arm``).
+
+    MuJoCo answers first where it can: a configuration in contact for MuJoCo is in
+    collision for the spheres too (they cover the geoms), so MuJoCo's test at the
+    segment's sample points (about 12 µs each, stopping at the first contact) rejects
+    most bad segments before the sphere model (a few hundred µs per call in numpy)
+    certifies the rest. The answers are the sphere model's either way; only their cost
+    changes (RRT-Connect on the notebook queries: 1.5–2× faster than spheres alone).
+
+    Pickles as the arm alone: the model is looked up again (:func:`sphere_model`) on the
+    other side, so a problem sent to the student worker costs kilobytes, not megabytes.
+    """
+
+    def __init__(self, arm: FrankaArm, resolution: float):
+        self.arm, self.resolution = arm, resolution
+        self._model: ArmSphereModel | None = None
+
+    def __getstate__(self) -> dict:
+        return {"arm": self.arm, "resolution": self.resolution, "_model": None}
+
+    @property
+    def model(self) -> ArmSphereModel:
+        if self._model is None:
+            self._model = sphere_model(self.arm)
+        return self._model
+
+    def collisions(self, qs: np.ndarray) -> np.ndarray:
+        flags = self.arm.in_collision_batch(qs)
+        if not flags.all():
+            flags[~flags] = self.model.in_collision_batch(qs[~flags])
+        return flags
+
+    def first_collision(self, qs: np.ndarray) -> int:
+        hit = self.arm._first_collision_unchecked(qs)  # qs: validated float rows
+        candidates = qs if hit < 0 else qs[:hit]
+        if len(candidates):
+            sphere_hit = self.model.first_collision(candidates)
+            if sphere_hit >= 0:
+                return sphere_hit
+        return hit
+
+    def edge(self, q_a: np.ndarray, q_b: np.ndarray) -> tuple[bool, int]:
+        delta = q_b - q_a
+        steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / self.resolution))
+        points = q_a + _bisection_fractions(steps)[:, None] * delta
+        hit = self.arm._first_collision_unchecked(points)
+        if hit >= 0:
+            return False, hit + 1
+        # resolution is Euclidean in the problem, max-norm in the model: the same or finer
+        check = self.model.edge_free(q_a, q_b, resolution=self.resolution)
+        return check.free, len(points) + check.checked
+
+    def touching(self, q: np.ndarray) -> list[str]:
+        """What the spheres touch at ``q``: obstacle names and ``link–link`` for self pairs."""
+        model = self.model
+        clearance = model.clearance(q[None])
+        names = model.arm.model.geom
+        found = {
+            f"{names(int(model.spheres.geom[i])).name}–"
+            f"{model.obstacles.names[int(clearance.nearest[0, i])]}"
+            for i in np.flatnonzero(clearance.obstacle[0] <= 0)
+        }
+        for a, b in model.pairs[clearance.self_pairs[0] <= 0]:
+            geoms = sorted(names(int(model.spheres.geom[k])).name for k in (a, b))
+            found.add("–".join(geoms))
+        return sorted(found) or ["nothing (a numerical edge case)"]
 
 
 @lru_cache(maxsize=256)
@@ -212,26 +326,64 @@ class PlanningProblem:
         start,
         goal,
         resolution: float = 0.05,
-        depth_tolerance: float = 0.005,
+        checker: str = "spheres",
+        depth_tolerance: float = 0.0,
     ) -> PlanningProblem:
         """A joint-space problem for a :class:`~labkit.robots.arm.FrankaArm` (bounds = joint limits).
 
-        Planners see any penetrating contact as a collision. Between two
-        collision-free checks a link can still graze a corner; over 72 paths
-        of the reference planners the deepest graze was 0.8 mm. So
-        :func:`verify_path` reports only contacts deeper than
-        ``depth_tolerance`` (5 mm), while a path through an obstacle
-        penetrates by centimetres.
+        ``checker`` is what the planner's checks ask:
+
+        - ``"spheres"`` (default): the arm as the spheres of
+          :class:`~labkit.geometry.arm_model.ArmSphereModel`, which cover its
+          collision geoms with at most 2 mm to spare. A configuration is valid when
+          no sphere touches an obstacle or another link, and :meth:`edge_valid`
+          *certifies* the whole segment: between two checked configurations no
+          point of a sphere's centre moves farther than ``b = Σ_j R_j |Δq_j|`` (``R_j``
+          bounds the distance from joint ``j``'s axis to the centre, over every
+          configuration), so clearances ``c(k) + c(k+1) > b`` at the two ends prove
+          the piece between them free; pieces that fail are split. It is the arm's
+          version of the 2-D margin of :meth:`from_world` (a distance that is
+          Lipschitz in the configuration, checked with the room it needs).
+        - ``"mujoco"``: MuJoCo's collision test (any contact of the collision geoms)
+          at points ``resolution`` apart. A link can graze a corner between two
+          checks: on 45 planned paths in unseen scenes, 6 went 1.2–3.4 mm into an
+          obstacle.
+
+        :func:`verify_path` checks with MuJoCo (the truth) and reports contacts
+        deeper than ``depth_tolerance`` (default 0: any penetration).
         """
+        if checker not in _ARM_CHECKERS:
+            raise ValueError(
+                f"unknown checker {checker!r}; valid checkers: {', '.join(_ARM_CHECKERS)}"
+            )
+        depth_tolerance = float(depth_tolerance)
+        if not (math.isfinite(depth_tolerance) and depth_tolerance >= 0):
+            raise ValueError(f"depth_tolerance must be >= 0 metres, got {depth_tolerance!r}")
+        exact = partial(_penetrates, arm, depth_tolerance)
+        if checker == "mujoco":
+            return cls(
+                arm.lower,
+                arm.upper,
+                start,
+                goal,
+                arm.in_collision_batch,
+                resolution,
+                exact_collision_batch=exact,
+                first_collision=arm._first_collision_unchecked,  # edge points are made here
+                name="franka",
+                arm=arm,
+            )
+        spheres = _SphereChecker(arm, float(resolution))
         return cls(
             arm.lower,
             arm.upper,
             start,
             goal,
-            arm.in_collision_batch,
+            spheres.collisions,
             resolution,
-            exact_collision_batch=partial(_penetrates, arm, float(depth_tolerance)),
-            first_collision=arm._first_collision_unchecked,  # edge points are made here
+            exact_collision_batch=exact,
+            first_collision=spheres.first_collision,
+            edge_check=spheres.edge,
             name="franka",
             arm=arm,
         )
@@ -248,7 +400,11 @@ class PlanningProblem:
             )
         if self.arm is not None:
             pairs = sorted({tuple(sorted((a, b))) for a, b, _ in self.arm.contacts(q)})
-            return "in collision: " + ", ".join(f"{a}–{b}" for a, b in pairs)
+            if pairs:
+                return "in collision: " + ", ".join(f"{a}–{b}" for a, b in pairs)
+            checker = getattr(self._collision_batch, "__self__", None)
+            if isinstance(checker, _SphereChecker):
+                return "within the safety spheres (2 mm) of " + ", ".join(checker.touching(q))
         return "in collision"
 
     # ------------------------------------------------------------ validation

@@ -1,4 +1,7 @@
-"""Viewing: headless rendering and videos (:mod:`~labkit.viz.render`), plots of 2-D worlds,
-trees and paths (:mod:`~labkit.viz.plot`), and sliders that stay out of unattended runs
-(:mod:`~labkit.viz.widgets`). :mod:`~labkit.viz._gl` picks the OpenGL backend before MuJoCo
-loads."""
+"""Viewing: headless rendering and videos (:mod:`~labkit.viz.render`, with its renderer cache
+in :mod:`~labkit.viz._renderers` and cameras in :mod:`~labkit.viz.cameras`), plots of 2-D
+worlds, trees and paths (:mod:`~labkit.viz.plot`), planner comparisons
+(:mod:`~labkit.viz.compare`), the RRT explorer (:mod:`~labkit.viz.explore`), views of the arm
+(:mod:`~labkit.viz.arm_views`: pose sliders, the gravity-hold video, query pictures), and
+sliders that stay out of unattended runs (:mod:`~labkit.viz.widgets`).
+:mod:`~labkit.viz._gl` picks the OpenGL backend before MuJoCo loads."""

@@ -4,11 +4,17 @@ Nothing here chooses a backend: pyplot is imported only when a function must
 create a figure (``ax=None``). Tests can pass ``matplotlib.figure.Figure().add_subplot()``.
 Trees, roadmaps and paths of more than two dimensions are drawn in the
 coordinates ``dims`` (default the first two).
+
+:func:`plot_plan` draws one planner's answer in a 2-D world with what it built on
+the way (its grid's expanded cells, roadmap or tree, from ``Path.stats``);
+:func:`plot_convergence` path lengths against an iteration budget;
+:func:`plot_configuration_space` a two-link arm in its workspace next to its
+configuration space.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -17,16 +23,19 @@ from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 from matplotlib.patches import Rectangle
 
-from labkit.world2d import Circle, OccupancyGrid, Polygon, Rect, World2D
+from labkit.world2d import Circle, OccupancyGrid, Polygon, Rect, TwoLinkArm, World2D
 
 __all__ = [
+    "plot_configuration_space",
+    "plot_convergence",
     "plot_field",
-    "plot_world",
-    "plot_tree",
-    "plot_roadmap",
-    "plot_path",
     "plot_grid",
     "plot_learning_curve",
+    "plot_path",
+    "plot_plan",
+    "plot_roadmap",
+    "plot_tree",
+    "plot_world",
 ]
 
 OBSTACLE_STYLE = dict(facecolor="0.35", edgecolor="0.15", linewidth=0.8)
@@ -210,3 +219,117 @@ def plot_field(
         ax.plot(*path[0], "o", color="tab:green")
     ax.plot(*np.asarray(goal, dtype=float), "*", color="tab:red", markersize=14)
     return ax
+
+
+def _summary(result) -> str:
+    """``length L`` and, where the stats have them, the cells expanded or the nodes, and ms."""
+    stats = result.stats if isinstance(getattr(result, "stats", None), dict) else {}
+    parts = [f"length {result.length():.2f}"]
+    if "expanded" in stats:
+        parts.append(f"{stats['expanded']} cells")
+    elif "nodes" in stats:
+        parts.append(f"{len(stats['nodes'])} nodes")
+    if isinstance(stats.get("time"), int | float):
+        parts.append(f"{1e3 * stats['time']:.0f} ms")
+    return ", ".join(parts)
+
+
+def plot_plan(
+    ax: Axes,
+    world: World2D,
+    result,
+    grid: OccupancyGrid | None = None,
+    label: str | None = None,
+) -> Axes:
+    """One planner's answer ``result`` (a :class:`~labkit.planning.Path` or None) in ``world``.
+
+    Drawn from the bottom up: the occupancy ``grid`` (if given), the world, what the
+    planner built as its ``stats`` hold it — a grid search's expanded cells
+    (``"closed"``, with ``grid``), a roadmap (``"nodes"`` and ``"edges"``) or a tree
+    (``"nodes"`` and ``"parents"``) — and the path. The title is ``label`` followed by
+    "no path" or the path's length, the cells expanded or nodes, and the time (ms)
+    when the stats have them (on a second line when the title is long).
+    """
+    if grid is not None:
+        plot_grid(ax, grid)
+    plot_world(world, ax=ax)
+    stats = getattr(result, "stats", None)
+    stats = stats if isinstance(stats, dict) else {}
+    if grid is not None and "closed" in stats:
+        plot_grid(ax, stats["closed"], extent=grid.extent, cmap="Blues", alpha=0.35)
+    if "nodes" in stats and "edges" in stats:
+        plot_roadmap(ax, stats["nodes"], stats["edges"])
+    elif "nodes" in stats and "parents" in stats:
+        plot_tree(ax, stats["nodes"], stats["parents"])
+    if result is not None:
+        plot_path(ax, result)
+    summary = "no path" if result is None else _summary(result)
+    if label is None:
+        ax.set_title(summary)
+    else:  # a long title on two lines: three panels side by side fit about 36 characters each
+        separator = ": " if len(label) + len(summary) <= 34 else "\n"
+        ax.set_title(f"{label}{separator}{summary}")
+    return ax
+
+
+def plot_convergence(
+    ax: Axes,
+    results: Mapping[int, object],
+    label: str = "RRT*",
+    references: Mapping[str, float] | None = None,
+) -> Axes:
+    """Path length against the iteration budget: ``results`` maps budgets to paths (or None,
+    drawn as a gap), on a log axis; each of ``references`` (name → length) is a
+    horizontal line, e.g. plain RRT's length and the grid optimum."""
+    if not results:
+        raise ValueError("results must map at least one iteration budget to a path")
+    budgets = sorted(results)
+    lengths = [np.nan if results[n] is None else results[n].length() for n in budgets]
+    ax.plot(budgets, lengths, "o-", label=label)
+    styles = [dict(color="tab:red", ls="--"), dict(color="k", ls=":")]
+    for index, (name, value) in enumerate((references or {}).items()):
+        ax.axhline(value, label=name, **styles[index % len(styles)])
+    ax.set_xscale("log")
+    ax.set_xticks(budgets, [str(n) for n in budgets])  # every budget, even one without a path
+    ax.minorticks_off()
+    ax.set_xlabel("iterations")
+    ax.set_ylabel("path length")
+    ax.legend()
+    return ax
+
+
+def plot_configuration_space(
+    workspace: World2D,
+    arm: TwoLinkArm,
+    poses,
+    cspace: OccupancyGrid | None = None,
+    axes: Sequence[Axes] | None = None,
+) -> tuple[Axes, Axes]:
+    """A two-link ``arm`` at ``poses`` (K, 2) among the obstacles of ``workspace`` (left), and
+    its configuration space with the C-obstacle and the same poses as dots (right).
+
+    ``cspace`` defaults to ``arm.configuration_space(workspace)`` (180 × 180 cells);
+    ``axes`` to a new figure of two panels. Pose ``k`` has the same colour on both sides.
+    """
+    poses = np.asarray(poses, dtype=float).reshape(-1, 2)
+    cspace = arm.configuration_space(workspace) if cspace is None else cspace
+    if axes is None:
+        import matplotlib.pyplot as plt
+
+        axes = plt.subplots(1, 2, figsize=(10, 4.5))[1]
+    left, right = axes
+    plot_world(workspace, ax=left, show_query=False)
+    plot_grid(right, cspace, cmap="Greys", alpha=1.0)
+    for k, joints in enumerate(arm.joints(poses)):
+        colour = f"C{k}"
+        left.plot(joints[:, 0], joints[:, 1], "o-", color=colour, lw=4, markersize=5)
+        right.plot(*poses[k], "o", color=colour, markersize=8)
+    one = len(workspace.obstacles) == 1
+    what = f"the {workspace.obstacle_name(0)}" if one else "the obstacles"
+    left.set_title(f"workspace: a 2-link arm and {what}")
+    right.set_xlim(-np.pi, np.pi)
+    right.set_ylim(-np.pi, np.pi)
+    right.set_xlabel(r"$\theta_1$")
+    right.set_ylabel(r"$\theta_2$")
+    right.set_title(f"configuration space: {what} as {'a C-obstacle' if one else 'C-obstacles'}")
+    return left, right

@@ -1,0 +1,451 @@
+"""The Franka as spheres in its scene: batch collision checks and certified edges in numpy.
+
+:class:`ArmSphereModel` puts the covering of :mod:`labkit.geometry.spheres` on the
+numpy forward kinematics of :mod:`labkit.geometry.chain` and checks it against the
+environment geoms of the scene (boxes, spheres, capsules, the floor plane;
+moving obstacles at their pose in ``arm.data`` when the model is built or
+:meth:`~ArmSphereModel.sync` is called) and against itself, on exactly the geom
+pairs MuJoCo checks (:mod:`labkit.geometry.contacts`).
+
+**Conservative.** Every robot geom lies inside the union of its spheres, so
+wherever MuJoCo reports a contact a sphere touches or overlaps the same
+obstacle (or the same other link): the model never calls a configuration free
+that MuJoCo calls colliding. It may call a free one colliding where only the
+spheres' slack (≤ 2 mm by default) touches.
+
+**Batched.** N configurations are checked in one pass of numpy calls whose number
+does not grow with N. Environment distances go through a grid of lower bounds
+(:mod:`labkit.geometry.obstacles`: at each node the distances to the nearest and the
+second nearest obstacle, less ``(√3/2) h``, the farthest a point lies from its nearest node
+at spacing ``h``, the distance being 1-Lipschitz): one look-up bounds a sphere's clearance
+from below, and one exact sphere–obstacle distance makes it exact. The grid covers every
+position a sphere can reach at any configuration (a bound along the chain), so no look-up
+falls outside it. Each robot geom's bounding sphere is looked up first, and only the
+spheres of geoms near something after it. Self pairs go from the geoms' bounding spheres
+to their axes to the sphere pairs; geom pairs that no configuration can bring together are
+dropped (:mod:`labkit.geometry.self_pairs`: at any configuration by a lower bound along
+the chain, within the joint limits by a Lipschitz proof; a batch with a row beyond the
+limits checks them all).
+
+Measured on these shared 2-core machines (one core, benchmarks/collision.py,
+table_clutter): ~270k configurations/s at batch 256, 1.3–1.7× MuJoCo's own
+batch loop in the same run; ~60k/s at batch 16; ~6k/s for one configuration
+(one pass costs ~60 numpy calls: a single configuration is MuJoCo's case). A
+plain loop over the same arrays compiled with numba reached 1.2M/s at batch
+256 and 250k/s for one configuration (not a dependency of labkit).
+
+**Certified edges.** :meth:`ArmSphereModel.edge_free` proves a whole straight
+joint-space segment free under the sphere model (not only sampled points;
+:mod:`labkit.geometry.edges`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from labkit.geometry.chain import KinematicChain
+from labkit.geometry.contacts import collides_with
+from labkit.geometry.distance import segment_distance
+from labkit.geometry.edges import CertifiedEdges, EdgeCheck
+from labkit.geometry.obstacles import Obstacles, _Grid, configurations_near_obstacles
+from labkit.geometry.self_pairs import SelfPairs
+from labkit.geometry.spheres import DEFAULT_SLACK, Spheres
+from labkit.validation import as_configuration, as_configurations
+
+__all__ = ["ArmSphereModel", "EdgeCheck", "Clearance", "Obstacles", "configurations_near_obstacles"]
+
+_NDOF = 7
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """Exact signed distances of the sphere model for N configurations.
+
+    - ``obstacle`` (N, S): per sphere, the distance to the nearest obstacle it may
+      collide with (``inf`` if none); ``nearest`` (N, S): that obstacle's index
+      into :attr:`ArmSphereModel.obstacles` (-1 if none);
+    - ``self_pairs`` (N, P): per self pair (:attr:`ArmSphereModel.pairs`), the
+      distance between the two spheres.
+    """
+
+    obstacle: np.ndarray
+    nearest: np.ndarray
+    self_pairs: np.ndarray
+
+    @property
+    def minimum(self) -> np.ndarray:
+        """(N,) the smallest distance of all spheres and pairs."""
+        smallest = self.obstacle.min(axis=1, initial=np.inf)
+        return np.minimum(smallest, self.self_pairs.min(axis=1, initial=np.inf))
+
+
+class ArmSphereModel(SelfPairs, CertifiedEdges):
+    """The sphere model of a :class:`~labkit.robots.arm.FrankaArm` in its scene.
+
+    Build with :meth:`from_arm`. Attributes: ``chain``
+    (:class:`~labkit.geometry.chain.KinematicChain`), ``spheres``
+    (:class:`~labkit.geometry.spheres.Spheres`, S of them), ``obstacles``
+    (:class:`Obstacles`, O), ``allowed`` (S, O) bool (the sphere–obstacle pairs
+    MuJoCo checks), ``pairs`` (P, 2) (the sphere pairs standing for the self pairs
+    MuJoCo checks, less the geom pairs no configuration at all brings together),
+    ``pair_active`` (P,) bool (False for pairs proven apart within the joint limits,
+    checked only beyond them), ``reach`` (S, 7) and ``pair_reach`` (P, 7) (see
+    :meth:`motion_bound`). Pickles without its grid (rebuilt on loading).
+    """
+
+    def __init__(
+        self,
+        arm,
+        chain: KinematicChain,
+        spheres: Spheres,
+        grid_step: float = 0.04,
+    ):
+        self.arm = arm
+        self.chain = chain
+        self.spheres = spheres
+        self.grid_step = float(grid_step)
+        if not (math.isfinite(self.grid_step) and self.grid_step > 0):
+            raise ValueError(f"grid_step must be a positive number of metres, got {grid_step!r}")
+        model = arm.model
+        self._nbody = int(spheres.body.max()) + 1
+        covered = spheres.covered()
+        self._hosts = sorted(set(int(g) for g in spheres.geom))
+        host_of = {int(g): k for k, g in enumerate(self._hosts)}
+        self._sphere_group = np.array([host_of[int(g)] for g in spheres.geom])
+        self._reference()
+        self._groups()
+        self._pairs(model, covered)
+        self._data = mujoco.MjData(model)
+        self._all_obstacles = [
+            int(o)
+            for o in arm.obstacle_geoms
+            if any(collides_with(model, g, int(o)) for cov in set(covered) for g in cov)
+        ]
+        self._covered = covered
+        self.sync()
+
+    @classmethod
+    def from_arm(cls, arm, slack: float = DEFAULT_SLACK, grid_step: float = 0.04) -> ArmSphereModel:
+        """The model of ``arm`` (``labkit.load_arm(...)``): spheres reaching at most ``slack``
+        beyond the capsules, an obstacle grid of spacing ``grid_step`` (m)."""
+        chain = KinematicChain.from_arm(arm)
+        return cls(arm, chain, Spheres.from_arm(arm, chain, slack), grid_step)
+
+    # ----------------------------------------------------------------- setup
+    def _reference(self) -> None:
+        """Joint anchors and axes at q = 0, the sphere centres there, the reach matrix."""
+        chain, spheres = self.chain, self.spheres
+        positions, rotations = chain.frames(np.zeros((1, _NDOF)))
+        positions, rotations = positions[0], rotations[0]
+        self._anchor = positions + np.einsum("bij,bj->bi", rotations, chain.joint_pos)
+        axes = np.einsum("bij,bj->bi", rotations, chain.joint_axis)
+        norms = np.linalg.norm(axes, axis=1, keepdims=True)
+        self._axis = np.divide(axes, norms, out=np.zeros_like(axes), where=norms > 0)
+        self._world = positions[spheres.body] + np.einsum(
+            "sij,sj->si", rotations[spheres.body], spheres.centre
+        )
+        self.reach = np.stack(
+            [self._reach(spheres.body[s], self._world[s]) for s in range(len(spheres))]
+        )
+
+    def _groups(self) -> None:
+        """Per robot geom (host), a *group*: its member spheres, a bounding sphere, and a
+        segment with a radius that contains every member (a capsule's axis and its
+        covering radius), for the coarse passes."""
+        spheres = self.spheres
+        self._members, centres, radii, segments, segment_radii = [], [], [], [], []
+        for g in range(len(self._hosts)):
+            members = np.flatnonzero(self._sphere_group == g)
+            local, r = spheres.centre[members], spheres.radius[members]
+            gaps = np.linalg.norm(local[:, None] - local[None], axis=-1)
+            i, j = np.unravel_index(np.argmax(gaps), gaps.shape)
+            start, end = local[i], local[j]
+            axis = end - start
+            t = np.clip((local - start) @ axis / max(float(axis @ axis), 1e-300), 0.0, 1.0)
+            off_axis = np.linalg.norm(local - start - t[:, None] * axis, axis=1)
+            centre = (start + end) / 2
+            self._members.append(members)
+            centres.append(centre)
+            radii.append(np.max(np.linalg.norm(local - centre, axis=1) + r))
+            segments.append((start, end))
+            segment_radii.append(np.max(off_axis + r))
+        self._group_body = np.array([spheres.body[m[0]] for m in self._members])
+        self._group_centre = np.array(centres)
+        self._group_radius = np.array(radii)
+        self._segment_local = np.array(segments)  # (G, 2, 3)
+        self._segment_radius = np.array(segment_radii)
+        size = max(len(m) for m in self._members)
+        # members padded by repeating the first (harmless for min and any)
+        self._member_table = np.array(
+            [np.concatenate([m, np.full(size - len(m), m[0])]) for m in self._members]
+        )
+        # Per body, the local points whose world positions a pass computes: its spheres,
+        # its groups' centres and segment ends, side by side as columns of one
+        # (3N, points) array, so that each body is one matrix product into a slice of it.
+        ns, ng = len(spheres), len(self._hosts)
+        self._point_slices = []
+        self._sphere_col = np.zeros(ns, dtype=int)
+        self._group_col = np.zeros(ng, dtype=int)
+        self._segment_col = np.zeros((ng, 2), dtype=int)
+        column = 0
+        for b in range(self._nbody):
+            s_idx = np.flatnonzero(spheres.body == b)
+            g_idx = np.flatnonzero(self._group_body == b)
+            local = np.concatenate(
+                [
+                    spheres.centre[s_idx],
+                    self._group_centre[g_idx],
+                    self._segment_local[g_idx, 0],
+                    self._segment_local[g_idx, 1],
+                ]
+            )
+            if not len(local):
+                continue
+            homogeneous = np.vstack([local.T, np.ones(len(local))])  # (4, k)
+            k, m = len(s_idx), len(g_idx)
+            self._sphere_col[s_idx] = column + np.arange(k)
+            self._group_col[g_idx] = column + k + np.arange(m)
+            self._segment_col[g_idx, 0] = column + k + m + np.arange(m)
+            self._segment_col[g_idx, 1] = column + k + 2 * m + np.arange(m)
+            self._point_slices.append((b, homogeneous, slice(column, column + len(local))))
+            column += len(local)
+        self._npoints = column
+        # grid extent: every sphere and group centre at every configuration
+        world_groups = np.stack([self._group_world(g) for g in range(ng)])
+        root = self._anchor[self._hinges(self._nbody - 1)[0]]
+        lows, highs = [], []
+        for point, body in zip(
+            np.concatenate([self._world, world_groups]),
+            np.concatenate([spheres.body, self._group_body]),
+            strict=True,
+        ):
+            if not self._hinges(int(body)):
+                lows.append(point)
+                highs.append(point)
+                continue
+            distance = self._distance_bound(int(body), point, root)
+            lows.append(root - distance)
+            highs.append(root + distance)
+        self._extent = (np.min(lows, axis=0), np.max(highs, axis=0))
+
+    def _group_world(self, g: int) -> np.ndarray:
+        positions, rotations = self.chain.frames(np.zeros((1, _NDOF)))
+        b = self._group_body[g]
+        return positions[0, b] + rotations[0, b] @ self._group_centre[g]
+
+    def _distance_bound(self, body: int, point: np.ndarray, root: np.ndarray) -> float:
+        """A bound on the distance from the first joint's anchor to a point rigid in ``body``."""
+        anchors = [self._anchor[k] for k in self._hinges(body)] + [point]
+        return float(
+            sum(np.linalg.norm(anchors[t + 1] - anchors[t]) for t in range(len(anchors) - 1))
+        )
+
+    def sync(self) -> None:
+        """Read the obstacles' poses (moving obstacles included) from ``arm.data`` again and
+        rebuild the distance grid (tens of milliseconds)."""
+        model, data, source = self.arm.model, self._data, self.arm.data
+        data.qpos[:] = source.qpos
+        if model.nmocap:
+            data.mocap_pos[:] = source.mocap_pos
+            data.mocap_quat[:] = source.mocap_quat
+        mujoco.mj_kinematics(model, data)
+        self.obstacles = Obstacles.from_model(model, data, self._all_obstacles)
+        self.allowed = np.array(
+            [
+                [any(collides_with(model, g, int(o)) for g in cov) for o in self.obstacles.geoms]
+                for cov in self._covered
+            ],
+            dtype=bool,
+        ).reshape(len(self.spheres), len(self.obstacles))
+        # spheres and groups that meet no obstacle are left out of the environment pass
+        groups = np.flatnonzero([self.allowed[m].any() for m in self._members])
+        self._env_spheres = np.flatnonzero(self.allowed.any(axis=1))
+        self._env_group_cols = self._group_col[groups]
+        self._env_group_radius = self._group_radius[groups]
+        self._env_member_table = self._member_table[groups]
+        lower, upper = self._extent
+        margin = 2 * self.grid_step
+        self._grid = _Grid(self.obstacles, lower - margin, upper + margin, self.grid_step)
+        # infinite where a sphere may not meet the obstacle: it can never be the reason
+        self._allowed_inf = np.where(self.allowed, 0.0, np.inf)
+        self._allowed_flat = self._allowed_inf.ravel()
+
+    def __getstate__(self) -> dict:
+        # the grid (a few MB) and the scratch MjData are rebuilt on unpickling
+        state = self.__dict__.copy()
+        del state["_grid"], state["_data"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._data = mujoco.MjData(self.arm.model)
+        self.sync()
+
+    # ------------------------------------------------------------ validation
+    def _check(self, qs, name: str = "qs") -> np.ndarray:
+        return as_configurations(qs, _NDOF, name)
+
+    def _beyond_limits(self, qs: np.ndarray) -> bool:
+        """Whether a row of ``qs`` leaves the joint limits (then every self pair is checked)."""
+        return bool(((qs < self.arm.lower) | (qs > self.arm.upper)).any())
+
+    # ---------------------------------------------------------------- passes
+    def _points(self, qs: np.ndarray) -> np.ndarray:
+        """World positions (3, N, S + G), coordinate-major, of every sphere centre and group
+        centre (columns ``_sphere_col`` and ``_group_col``)."""
+        n = len(qs)
+        transforms = self.chain.transforms(qs, bodies=self._nbody)
+        rows = transforms.reshape(self.chain.nbody, 3 * n, 4)
+        out = np.empty((3 * n, self._npoints))
+        for b, homogeneous, columns in self._point_slices:
+            np.matmul(rows[b], homogeneous, out=out[:, columns])
+        return out.reshape(3, n, self._npoints)
+
+    def _sphere_env(self, points: np.ndarray, spheres: np.ndarray) -> tuple[np.ndarray, ...]:
+        """For sphere centres ``points`` (3, M) of spheres ``spheres`` (M,): the exact
+        distance to the obstacle nearest to its grid node (inf if the sphere may not meet
+        it), and the grid's lower bound on the distance to every other obstacle."""
+        grid = self._grid
+        node = grid.index(points)
+        nearest = grid.nearest.take(node)
+        radius = self.spheres.radius.take(spheres)
+        exact = self.obstacles.sdf(points, nearest)
+        exact -= radius
+        exact += self._allowed_flat.take(spheres * len(self.obstacles) + nearest)
+        others = grid.second.take(node) - radius
+        return exact, others
+
+    def _env_exact(self, points: np.ndarray, spheres: np.ndarray) -> np.ndarray:
+        """Exact distance (M,) of spheres (centres (3, M)) to their nearest allowed obstacle."""
+        count, m = len(self.obstacles), len(spheres)
+        every = np.tile(np.arange(count), m)  # (M * O,)
+        distances = self.obstacles.sdf(np.repeat(points, count, axis=1), every).reshape(m, count)
+        distances += self._allowed_inf.take(spheres, axis=0)
+        return distances.min(axis=1, initial=np.inf) - self.spheres.radius.take(spheres)
+
+    def in_collision_batch(self, qs) -> np.ndarray:
+        """Flags (N,) for configurations ``qs`` (N, 7): some sphere touches an obstacle it
+        may collide with, or the two spheres of a self pair touch. Never False where MuJoCo
+        finds a contact (the spheres cover the geoms)."""
+        qs = self._check(qs)
+        if not len(qs):
+            return np.zeros(0, dtype=bool)
+        return self._collisions(qs)
+
+    def _collisions(self, qs: np.ndarray) -> np.ndarray:
+        n = len(qs)
+        points = self._points(qs)  # (3, N, P)
+        flat = points.reshape(3, -1)
+        npoints = points.shape[2]
+        hit = np.zeros(n, dtype=bool)
+        grid = self._grid
+        # environment: each geom's bounding sphere against the grid ...
+        centres = np.take(points, self._env_group_cols, axis=2)  # (3, N, G)
+        bound = grid.first.take(grid.index(centres))
+        rows, cols = np.nonzero(bound <= self._env_group_radius)
+        if len(rows):
+            # ... then its spheres against the grid ...
+            members = self._env_member_table.take(cols, axis=0)  # (M, K) sphere indices
+            index = (rows * npoints)[:, None] + self._sphere_col.take(members)
+            sphere_points = np.take(flat, index.ravel(), axis=1)
+            members = members.ravel()
+            node = grid.index(sphere_points)
+            radius = self.spheres.radius.take(members)
+            near = np.flatnonzero(grid.first.take(node) <= radius)
+            if len(near):
+                # ... and the spheres near something, exactly
+                node, radius, members = node.take(near), radius.take(near), members.take(near)
+                sphere_points = np.take(sphere_points, near, axis=1)
+                nearest = grid.nearest.take(node)
+                exact = self.obstacles.sdf(sphere_points, nearest)
+                exact += self._allowed_flat.take(members * len(self.obstacles) + nearest)
+                colliding = exact <= radius
+                unsure = np.flatnonzero((grid.second.take(node) <= radius) & ~colliding)
+                if len(unsure):
+                    colliding[unsure] = (
+                        self._env_exact(
+                            np.take(sphere_points, unsure, axis=1), members.take(unsure)
+                        )
+                        <= 0.0
+                    )
+                width = self._env_member_table.shape[1]
+                hit[rows.take(near.take(np.flatnonzero(colliding)) // width)] = True
+        # self pairs: bounding spheres of the two geoms, then their segments, then spheres
+        pairs = self._self_sets[self._beyond_limits(qs)]
+        if len(pairs.index):
+            delta = np.take(points, pairs.centre_cols[:, 0], axis=2)
+            delta -= np.take(points, pairs.centre_cols[:, 1], axis=2)
+            np.square(delta, out=delta)
+            gap2 = delta[0]
+            gap2 += delta[1]
+            gap2 += delta[2]
+            rows, cols = np.nonzero(gap2 <= pairs.threshold2)
+            if len(rows):
+                # each group's segment, grown by its radius, contains its members
+                ends = pairs.segment_cols.take(cols, axis=0)
+                base = rows * npoints
+                gap = segment_distance(
+                    np.take(flat, base + ends[:, 0, 0], axis=1),
+                    np.take(flat, base + ends[:, 0, 1], axis=1),
+                    np.take(flat, base + ends[:, 1, 0], axis=1),
+                    np.take(flat, base + ends[:, 1, 1], axis=1),
+                )
+                close = np.flatnonzero(gap <= pairs.segment_threshold.take(cols))
+                rows, cols = rows.take(close), cols.take(close)
+            if len(rows):
+                counts = pairs.count.take(cols)
+                pair = np.repeat(pairs.start.take(cols) - np.cumsum(counts) + counts, counts)
+                pair += np.arange(len(pair))
+                base = np.repeat(rows * npoints, counts)
+                delta = np.take(flat, base + self._pair_cols[:, 0].take(pair), axis=1)
+                delta -= np.take(flat, base + self._pair_cols[:, 1].take(pair), axis=1)
+                np.square(delta, out=delta)
+                gap2 = delta[0]
+                gap2 += delta[1]
+                gap2 += delta[2]
+                touching = gap2 <= self._pair_reach2.take(pair)
+                hit[base[touching] // npoints] = True
+        return hit
+
+    def first_collision(self, qs) -> int:
+        """Index of the first configuration of ``qs`` (N, 7) in collision, or -1 if none
+        (as :meth:`FrankaArm.first_collision`: in order; checked in growing chunks)."""
+        qs = self._check(qs)
+        start, size = 0, 8
+        while start < len(qs):
+            hit = np.flatnonzero(self._collisions(qs[start : start + size]))
+            if len(hit):
+                return start + int(hit[0])
+            start, size = start + size, min(2 * size, 512)
+        return -1
+
+    def in_collision(self, q) -> bool:
+        """Whether configuration ``q`` (7,) is in collision under the sphere model."""
+        return bool(self._collisions(as_configuration(q, _NDOF)[None])[0])
+
+    # ------------------------------------------------------------ clearance
+    def sphere_centres(self, qs) -> np.ndarray:
+        """World positions (N, S, 3) of the sphere centres at configurations ``qs`` (N, 7)."""
+        points = self._points(self._check(qs))
+        return points[:, :, self._sphere_col].transpose(1, 2, 0)
+
+    def clearance(self, qs) -> Clearance:
+        """Exact signed distances of every sphere to the obstacles and of every self pair,
+        for configurations ``qs`` (N, 7) (all pairs, dense: for analysis and tests)."""
+        points = self.sphere_centres(qs)  # (N, S, 3)
+        distances = self.obstacles.distances(points) + self._allowed_inf  # (N, S, O)
+        distances -= self.spheres.radius[:, None]
+        if distances.shape[2]:
+            nearest = distances.argmin(axis=2)
+            obstacle = np.take_along_axis(distances, nearest[..., None], 2)[..., 0]
+            nearest = np.where(np.isfinite(obstacle), nearest, -1)
+        else:
+            obstacle = np.full(points.shape[:2], np.inf)
+            nearest = np.full(points.shape[:2], -1)
+        delta = points[:, self.pairs[:, 0]] - points[:, self.pairs[:, 1]]
+        gaps = np.linalg.norm(delta, axis=-1) - self.spheres.radius[self.pairs].sum(axis=1)
+        return Clearance(obstacle=obstacle, nearest=nearest, self_pairs=gaps)

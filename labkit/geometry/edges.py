@@ -1,0 +1,227 @@
+"""Motion bounds and certified edges of the sphere model.
+
+:meth:`CertifiedEdges.edge_free` proves a whole straight joint-space segment free under
+the sphere model (not only sampled points): clearances are signed distances, 1-Lipschitz
+in the sphere centres, and :meth:`CertifiedEdges.motion_bound` bounds how far each centre
+travels, so two samples whose clearances add up to more than the motion between them
+certify the interval.
+
+:class:`CertifiedEdges` is a part of :class:`~labkit.geometry.arm_model.ArmSphereModel`
+(a mixin): it holds the bounds along the chain that every motion bound rests on
+(``_hinges``, ``_reach``: the reach matrix ``R`` of :meth:`CertifiedEdges.motion_bound`,
+used by the model's set-up and self pairs too), and reads the model's ``reach``,
+``pair_reach``, spheres, pairs, grid and passes (``_points``, ``_sphere_env``,
+``_env_exact``, ``_beyond_limits``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from labkit.geometry.chain import HINGE
+from labkit.validation import as_configuration
+
+__all__ = ["CertifiedEdges", "EdgeCheck"]
+
+_NDOF = 7
+#: the most pieces a failing edge interval is split into per pass
+_MAX_PIECES = 64
+
+
+@dataclass(frozen=True)
+class EdgeCheck:
+    """The answer of :meth:`~labkit.geometry.arm_model.ArmSphereModel.edge_free`: ``free`` (the whole segment is
+    certified collision-free) and ``checked`` (configurations evaluated). Unpacks as
+    ``free, checked = model.edge_free(q_a, q_b)``."""
+
+    free: bool
+    checked: int
+
+    def __iter__(self):
+        yield self.free
+        yield self.checked
+
+
+class CertifiedEdges:
+    """Motion bounds and certified edges of
+    :class:`~labkit.geometry.arm_model.ArmSphereModel` (a mixin; module docstring)."""
+
+    def _hinges(self, body: int) -> list[int]:
+        """Chain bodies with a hinge from the root down to ``body`` (included)."""
+        path = []
+        while body >= 0:
+            if self.chain.joint_kind[body] == HINGE:
+                path.append(int(body))
+            body = int(self.chain.parent[body])
+        return path[::-1]
+
+    def _reach(self, body: int, point: np.ndarray, below: int = -1) -> np.ndarray:
+        """(7,) bounds on the distance from each joint's axis to a point rigid in ``body``
+        (at ``point`` when q = 0), over all configurations; 0 for joints that do not
+        move it or are at or above chain body ``below``."""
+        hinges = self._hinges(body)
+        if below >= 0:
+            above = set(self._hinges(below))
+            hinges = [k for k in hinges if k not in above]
+        out = np.zeros(_NDOF)
+        anchors = [self._anchor[k] for k in hinges] + [point]
+        # lengths of the rigid segments anchor_k -> anchor_k+1 -> ... -> point
+        lengths = [np.linalg.norm(anchors[t + 1] - anchors[t]) for t in range(len(hinges))]
+        for t, k in enumerate(hinges):
+            first = anchors[t + 1] - anchors[t]
+            perp = first - (first @ self._axis[k]) * self._axis[k]
+            out[self.chain.joint_index[k]] = np.linalg.norm(perp) + sum(lengths[t + 1 :])
+        return out
+
+    def _lower_bounds(self, qs: np.ndarray, tau_env: float, tau_pair: float) -> np.ndarray:
+        """Lower bounds (N, S + P): on each sphere's obstacle clearance (first S columns)
+        and on each self pair's distance (:attr:`pairs`), exact wherever the bound is
+        below ``tau_env`` / ``tau_pair`` (so a bound ≤ 0 is an exact collision)."""
+        n, ns = len(qs), len(self.spheres)
+        out = np.empty((n, ns + len(self.pairs)))
+        points = self._points(qs)  # (3, N, P)
+        active = self._env_spheres  # spheres that may meet an obstacle; the others: inf
+        centres = np.take(points, self._sphere_col.take(active), axis=2).reshape(3, -1)
+        ids = np.tile(active, n)
+        exact, others = self._sphere_env(centres, ids)
+        bound = np.minimum(exact, others)
+        unsure = np.flatnonzero((others < exact) & (others < tau_env))
+        if len(unsure):
+            bound[unsure] = self._env_exact(np.take(centres, unsure, axis=1), ids.take(unsure))
+        out[:, :ns] = np.inf
+        out[:, active] = bound.reshape(n, len(active))
+        # self pairs: the geoms' bounding spheres bound every member pair from below; pairs
+        # proven apart within the joint limits never collide there (inf)
+        pairs = self._self_sets[self._beyond_limits(qs)]
+        delta = np.take(points, pairs.centre_cols[:, 0], axis=2)
+        delta -= np.take(points, pairs.centre_cols[:, 1], axis=2)
+        np.square(delta, out=delta)
+        group_gap = np.sqrt(delta.sum(axis=0)) - pairs.threshold  # (N, GP)
+        padded = np.concatenate([group_gap, np.full((n, 1), np.inf)], axis=1)
+        out[:, ns:] = np.take(padded, pairs.pair_slot, axis=1)
+        rows, cols = np.nonzero(group_gap <= tau_pair)
+        if len(rows):
+            counts = pairs.count.take(cols)
+            pair = np.repeat(pairs.start.take(cols) - np.cumsum(counts) + counts, counts)
+            pair += np.arange(len(pair))
+            at = np.repeat(rows, counts)
+            flat = points.reshape(3, -1)
+            base = at * points.shape[2]
+            delta = np.take(flat, base + self._pair_cols[:, 0].take(pair), axis=1)
+            delta -= np.take(flat, base + self._pair_cols[:, 1].take(pair), axis=1)
+            np.square(delta, out=delta)
+            exact = np.sqrt(delta.sum(axis=0))
+            exact -= self._pair_radius.take(pair)
+            out.ravel()[at * out.shape[1] + ns + pair] = exact
+        return out
+
+    # ------------------------------------------------------------ motion
+    def motion_bound(self, dq) -> np.ndarray:
+        """Upper bounds (S,) on how far each sphere centre travels along the straight
+        joint-space move ``q → q + dq`` (from any ``q``).
+
+        The centre ``x_i`` moves with ``ẋ_i = Σ_j q̇_j a_j × (x_i − p_j)`` (``a_j`` the unit
+        axis of joint ``j``, ``p_j`` a point on it), so its speed is at most
+        ``Σ_j |q̇_j| ρ_ij`` with ``ρ_ij`` the distance from axis ``j`` to ``x_i``, and the
+        path length over the move at most ``Σ_j R_ij |dq_j|`` (:attr:`reach` = ``R``) for
+        any ``R_ij ≥ ρ_ij``. ``R`` holds for every configuration: from the anchor of joint
+        ``j`` the centre is reached through the anchors of the joints after it, each
+        segment rigid in one body (constant length ``ℓ``); the first segment turns about
+        axis ``j`` itself, so only its part perpendicular to the axis counts:
+        ``R_ij = |perp_j(ℓ₁)| + Σ_{t>1} ℓ_t`` (triangle inequality). Joints that do not
+        move the sphere have ``R_ij = 0``.
+        """
+        dq = as_configuration(dq, _NDOF, "dq")
+        return self.reach @ np.abs(dq)
+
+    def pair_motion_bound(self, dq) -> np.ndarray:
+        """Upper bounds (P,) on how much each self pair's centre distance can change along
+        ``dq``: the two spheres' path lengths relative to the bodies' common ancestor (only
+        the joints between them count; their distance ignores the rest)."""
+        dq = as_configuration(dq, _NDOF, "dq")
+        return self.pair_reach @ np.abs(dq)
+
+    # ------------------------------------------------------------ edges
+    def edge_free(self, q_a, q_b, resolution: float = 0.05, min_step: float = 1e-4) -> EdgeCheck:
+        """Whether the whole straight segment ``q_a → q_b`` is collision-free under the
+        sphere model, certified (not only at samples).
+
+        The segment is sampled at points no more than ``resolution`` radians apart
+        (max-norm) and the clearances of all samples are computed in one batch. Between
+        samples ``k`` and ``k+1`` every sphere centre travels at most ``b_i``
+        (:meth:`motion_bound` of the interval), and its clearance ``c_i`` — a signed
+        distance, 1-Lipschitz in the centre — changes by at most the distance travelled:
+        at a point ``t`` of the interval, ``c_i(t) ≥ c_i(k) − ℓ`` and
+        ``c_i(t) ≥ c_i(k+1) − (b_i − ℓ)`` with ``ℓ`` the path length up to ``t``; the
+        larger of the two is smallest when they are equal, at ``(c_i(k) + c_i(k+1) − b_i)
+        / 2``. So ``c_i(k) + c_i(k+1) > b_i`` for every sphere (and, for a self pair, the
+        two spheres' bounds added) certifies the interval. Intervals that fail are split,
+        one batch per pass, into ``m`` pieces with ``m`` from the worst ratio of bound to
+        clearance (a bisection that skips the levels it would fail anyway), until every
+        piece is certified, a sample collides (not free), or a piece would be shorter
+        than ``min_step`` radians (not free: the spheres graze something, closer than
+        the bound can separate).
+        """
+        q_a = as_configuration(q_a, _NDOF, "q_a")
+        q_b = as_configuration(q_b, _NDOF, "q_b")
+        if not (math.isfinite(resolution) and resolution > 0):
+            raise ValueError(f"resolution must be a positive number of radians, got {resolution!r}")
+        if not (math.isfinite(min_step) and min_step > 0):
+            raise ValueError(f"min_step must be a positive number of radians, got {min_step!r}")
+        delta = q_b - q_a
+        span = float(np.abs(delta).max())
+        steps = max(1, math.ceil(span / resolution))
+        ts = np.arange(steps + 1) / steps
+        # motion bounds per unit of t: spheres, then self pairs
+        rate = np.concatenate([self.reach @ np.abs(delta), self.pair_reach @ np.abs(delta)])
+        ns = len(self.spheres)
+        # a bound above half the motion of its interval certifies it: exact below that
+        env_tau = rate[:ns].max(initial=0.0) / 2
+        pair_tau = rate[ns:].max(initial=0.0) / 2
+        bounds = self._lower_bounds(q_a + ts[:, None] * delta, env_tau / steps, pair_tau / steps)
+        checked = len(ts)
+        if bounds.min() <= 0:
+            return EdgeCheck(False, checked)
+        lo = np.arange(steps)
+        hi = lo + 1
+        while True:
+            dt = ts[hi] - ts[lo]
+            need = dt[:, None] * rate  # (I, S + P) motion bounds of the intervals
+            have = bounds[lo] + bounds[hi]
+            bad = np.flatnonzero(~(have > need).all(axis=1))
+            if not len(bad):
+                return EdgeCheck(True, checked)
+            lo, hi, dt = lo[bad], hi[bad], dt[bad]
+            # Split each failing interval into m pieces, m from its worst shortfall: with
+            # the clearance about as large inside as at the ends, pieces of 1/m pass.
+            ratio = (need[bad] / np.maximum(have[bad], 1e-12)).max(axis=1)
+            pieces = np.clip(np.ceil(1.25 * ratio), 2, _MAX_PIECES).astype(int)
+            if (dt / pieces * span).min() < min_step:
+                return EdgeCheck(False, checked)
+            owner = np.repeat(np.arange(len(lo)), pieces - 1)
+            within = np.arange(len(owner)) - np.repeat(
+                np.cumsum(pieces - 1) - (pieces - 1), pieces - 1
+            )
+            fresh = ts[lo[owner]] + dt[owner] * (within + 1) / pieces[owner]
+            piece = float((dt / pieces).max())
+            new_bounds = self._lower_bounds(
+                q_a + fresh[:, None] * delta, env_tau * piece, pair_tau * piece
+            )
+            checked += len(fresh)
+            if new_bounds.min() <= 0:
+                return EdgeCheck(False, checked)
+            new = len(ts) + np.arange(len(fresh))
+            ts = np.concatenate([ts, fresh])
+            bounds = np.concatenate([bounds, new_bounds])
+            # the pieces of interval k run lo_k -> its new samples in order -> hi_k
+            first = np.cumsum(pieces - 1) - (pieces - 1)  # its first new sample
+            owner = np.repeat(np.arange(len(lo)), pieces)
+            w = np.arange(len(owner)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+            last = len(fresh) - 1
+            inner_start = new[np.clip(first[owner] + w - 1, 0, last)]
+            inner_end = new[np.clip(first[owner] + w, 0, last)]
+            lo = np.where(w == 0, lo[owner], inner_start)
+            hi = np.where(w == pieces[owner] - 1, hi[owner], inner_end)

@@ -1,0 +1,141 @@
+"""MuJoCo renderers for :mod:`labkit.viz.render`: a small cache of them, and one scene drawn.
+
+A ``mujoco.Renderer`` owns an OpenGL context and costs far more to create than a
+frame costs to draw, so renderers are kept, one per (model, width, height), the
+:data:`MAX_RENDERERS` most recently used. :func:`close` frees them (and runs at
+exit, before the GL backend's own exit handlers).
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import platform
+from collections import OrderedDict
+
+import mujoco
+import numpy as np
+
+from labkit.viz import _gl
+from labkit.viz._gl import backend_report
+
+__all__ = ["MAX_RENDERERS", "TRACE_RGBA", "close", "draw", "renderer"]
+
+#: renderers kept at once
+MAX_RENDERERS = 4
+#: colour of a traced site path
+TRACE_RGBA = np.array([0.1, 0.75, 1.0, 1.0], dtype=np.float32)
+_TRACE_RADIUS = 0.005  # metres
+
+_renderers: OrderedDict[tuple[int, int, int], mujoco.Renderer] = OrderedDict()
+
+
+def close() -> None:
+    """Free every cached renderer (and its OpenGL context)."""
+    while _renderers:
+        _, cached = _renderers.popitem()
+        cached.close()
+
+
+def renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """A renderer for ``model`` at ``width`` × ``height``, reused across calls."""
+    key = (id(model), width, height)
+    cached = _renderers.get(key)
+    if cached is not None and cached.model is model:
+        _renderers.move_to_end(key)
+        return cached
+    if cached is not None:  # a stale entry whose model id was reused
+        _renderers.pop(key).close()
+    _check_size(model, width, height)
+    made = _new_renderer(model, width, height)
+    if not _renderers:
+        # Registered after the GL backend's own exit handlers (mujoco.egl registers one
+        # when its display is first opened), so this runs first: contexts are freed
+        # while the display still exists.
+        atexit.unregister(close)
+        atexit.register(close)
+    _renderers[key] = made
+    while len(_renderers) > MAX_RENDERERS:
+        _, oldest = _renderers.popitem(last=False)
+        oldest.close()
+    return made
+
+
+def _new_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """Create a ``mujoco.Renderer``, turning an OpenGL failure into advice."""
+    if _gl.backend() == "glfw" and not _has_display():
+        raise _no_context("GLFW needs a display and none is set (DISPLAY, WAYLAND_DISPLAY)")
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as error:  # FatalError, ImportError, RuntimeError from the GL backend
+        raise _no_context(f"{type(error).__name__}: {error}") from error
+
+
+def _has_display() -> bool:
+    if platform.system() != "Linux":
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _no_context(reason: str) -> RuntimeError:
+    report = backend_report()
+    advice = "" if _gl.INSTALL_HINT in report else f" To fix it, {_gl.INSTALL_HINT}."
+    return RuntimeError(
+        "labkit.viz.render: MuJoCo could not create an OpenGL context for offscreen rendering: "
+        f"{reason}. {report}.{advice}"
+    )
+
+
+def _check_size(model: mujoco.MjModel, width: int, height: int) -> None:
+    if not (isinstance(width, int | np.integer) and isinstance(height, int | np.integer)):
+        raise TypeError(f"width and height must be integers, got {width!r} and {height!r}")
+    if width < 1 or height < 1:
+        raise ValueError(f"width and height must be positive, got {width} × {height}")
+    max_w, max_h = model.vis.global_.offwidth, model.vis.global_.offheight
+    if width > max_w or height > max_h:
+        raise ValueError(
+            f"{width} × {height} is larger than the model's offscreen buffer {max_w} × {max_h}; "
+            f'render smaller or raise <visual><global offwidth=".." offheight=".."/> in the MJCF'
+        )
+
+
+def draw(
+    renderer: mujoco.Renderer,
+    data: mujoco.MjData,
+    camera: int | mujoco.MjvCamera,
+    shadows: bool,
+    scene_option: mujoco.MjvOption | None,
+    trace: np.ndarray | None = None,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Render ``data`` from ``camera``, with a polyline ``trace`` (N, 3) if given.
+
+    ``shadows`` switches reflections too: both are the expensive part on a CPU.
+    """
+    renderer.update_scene(data, camera=camera, scene_option=scene_option)
+    flags = renderer.scene.flags
+    flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+    flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = shadows
+    if trace is not None and len(trace) > 1:
+        _add_polyline(renderer.scene, trace)
+    return renderer.render(out=out)
+
+
+def _add_polyline(scene: mujoco.MjvScene, points: np.ndarray) -> None:
+    """Append capsules joining consecutive ``points`` to ``scene`` (as many as fit)."""
+    free = scene.maxgeom - scene.ngeom
+    if free < 1:
+        return
+    if len(points) - 1 > free:  # keep the whole path, coarser
+        points = points[np.linspace(0, len(points) - 1, free + 1).round().astype(int)]
+    identity = np.eye(3).ravel()
+    for start, end in zip(points[:-1], points[1:], strict=True):
+        if np.allclose(start, end):
+            continue
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(
+            geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), identity, TRACE_RGBA
+        )
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, _TRACE_RADIUS, start, end)
+        geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+        scene.ngeom += 1
