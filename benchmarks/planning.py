@@ -77,7 +77,7 @@ if str(ROOT) not in sys.path:
 import labkit  # noqa: E402
 import solutions.planning as reference  # noqa: E402
 from labkit.planning import FRANKA_QUERIES, PlanningProblem, verify_path  # noqa: E402
-from labkit.planning.problem import sphere_model  # noqa: E402
+from labkit.planning.arm_checks import sphere_model  # noqa: E402
 from labkit.robots.arm import FrankaArm  # noqa: E402
 
 try:

@@ -14,26 +14,25 @@ finer resolution than the planner used.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
-from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from functools import lru_cache, partial
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from labkit.geometry.arm_model import ArmSphereModel
+from labkit.planning.arm_checks import SphereChecker, penetrates
+from labkit.planning.sampling import bisection_fractions, fractions
 from labkit.validation import as_configuration, as_configurations
 
 if TYPE_CHECKING:
     from labkit.robots.arm import FrankaArm
     from labkit.world2d import World2D
 
-__all__ = ["CollisionTimer", "PlanningProblem", "format_q", "sphere_model"]
+__all__ = ["CollisionTimer", "PlanningProblem", "format_q"]
 
 
 @dataclass
@@ -67,150 +66,8 @@ def _closer_than(world: World2D, margin: float, qs: np.ndarray) -> np.ndarray:
     return world.signed_distance_batch(qs) <= margin
 
 
-def _penetrates(arm: FrankaArm, depth: float, qs: np.ndarray) -> np.ndarray:
-    """Flags (N,): some contact of the arm at ``q`` penetrates deeper than ``depth``."""
-    return np.array([any(d < -depth for _, _, d in arm.contacts(q)) for q in qs], dtype=bool)
-
-
 #: what PlanningProblem.from_arm can check with
 _ARM_CHECKERS = ("spheres", "mujoco")
-#: sphere models by scene geometry: built once each (0.15 s; 8.6 MB with its distance grid)
-_SPHERE_MODELS: OrderedDict[str, ArmSphereModel] = OrderedDict()
-_SPHERE_MODELS_KEPT = 8
-
-
-def _scene_key(arm: FrankaArm) -> str:
-    """A digest of everything the sphere model reads: the model's geometry and the poses of
-    moving obstacles and fingers in ``arm.data``."""
-    model, data = arm.model, arm.data
-    digest = hashlib.sha1()
-    for array in (
-        model.geom_type,
-        model.geom_size,
-        model.geom_pos,
-        model.geom_quat,
-        model.geom_contype,
-        model.geom_conaffinity,
-        model.body_pos,
-        model.body_quat,
-        data.mocap_pos,
-        data.mocap_quat,
-    ):
-        digest.update(np.ascontiguousarray(array).tobytes())
-    return digest.hexdigest()
-
-
-def sphere_model(arm: FrankaArm) -> ArmSphereModel:
-    """The :class:`~labkit.geometry.arm_model.ArmSphereModel` of ``arm``'s scene as it is now,
-    shared by every arm with the same geometry (built on first use)."""
-    key = _scene_key(arm)
-    model = _SPHERE_MODELS.get(key)
-    if model is None:
-        model = _SPHERE_MODELS[key] = ArmSphereModel.from_arm(arm)
-        while len(_SPHERE_MODELS) > _SPHERE_MODELS_KEPT:
-            _SPHERE_MODELS.popitem(last=False)
-    else:
-        _SPHERE_MODELS.move_to_end(key)
-    return model
-
-
-class _SphereChecker:
-    """The checks of an arm problem under its sphere model (see ``PlanningProblem.from_arm``).
-
-    MuJoCo answers first where it can: a configuration in contact for MuJoCo is in
-    collision for the spheres too (they cover the geoms), so MuJoCo's test at the
-    segment's sample points (about 12 µs each, stopping at the first contact) rejects
-    most bad segments before the sphere model (a few hundred µs per call in numpy)
-    certifies the rest. The answers are the sphere model's either way; only their cost
-    changes (RRT-Connect on the notebook queries: 1.5–2× faster than spheres alone).
-
-    Pickles as the arm alone: the model is looked up again (:func:`sphere_model`) on the
-    other side, so a problem sent to the student worker costs kilobytes, not megabytes.
-    """
-
-    def __init__(self, arm: FrankaArm, resolution: float):
-        self.arm, self.resolution = arm, resolution
-        self._model: ArmSphereModel | None = None
-
-    def __getstate__(self) -> dict:
-        return {"arm": self.arm, "resolution": self.resolution, "_model": None}
-
-    @property
-    def model(self) -> ArmSphereModel:
-        if self._model is None:
-            self._model = sphere_model(self.arm)
-        return self._model
-
-    def collisions(self, qs: np.ndarray) -> np.ndarray:
-        flags = self.arm.in_collision_batch(qs)
-        if not flags.all():
-            flags[~flags] = self.model.in_collision_batch(qs[~flags])
-        return flags
-
-    def first_collision(self, qs: np.ndarray) -> int:
-        hit = self.arm._first_collision_unchecked(qs)  # qs: validated float rows
-        candidates = qs if hit < 0 else qs[:hit]
-        if len(candidates):
-            sphere_hit = self.model.first_collision(candidates)
-            if sphere_hit >= 0:
-                return sphere_hit
-        return hit
-
-    def edge(self, q_a: np.ndarray, q_b: np.ndarray) -> tuple[bool, int]:
-        delta = q_b - q_a
-        steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / self.resolution))
-        points = q_a + _bisection_fractions(steps)[:, None] * delta
-        hit = self.arm._first_collision_unchecked(points)
-        if hit >= 0:
-            return False, hit + 1
-        # resolution is Euclidean in the problem, max-norm in the model: the same or finer
-        check = self.model.edge_free(q_a, q_b, resolution=self.resolution)
-        return check.free, len(points) + check.checked
-
-    def touching(self, q: np.ndarray) -> list[str]:
-        """What the spheres touch at ``q``: obstacle names and ``link–link`` for self pairs."""
-        model = self.model
-        clearance = model.clearance(q[None])
-        names = model.arm.model.geom
-        found = {
-            f"{names(int(model.spheres.geom[i])).name}–"
-            f"{model.obstacles.names[int(clearance.nearest[0, i])]}"
-            for i in np.flatnonzero(clearance.obstacle[0] <= 0)
-        }
-        for a, b in model.pairs[clearance.self_pairs[0] <= 0]:
-            geoms = sorted(names(int(model.spheres.geom[k])).name for k in (a, b))
-            found.add("–".join(geoms))
-        return sorted(found) or ["nothing (a numerical edge case)"]
-
-
-@lru_cache(maxsize=256)
-def _bisection_order(steps: int) -> np.ndarray:
-    """Indices ``0..steps``: both ends, then midpoints coarse to fine (finds collisions early)."""
-    order, queue = [0, steps], [(0, steps)]
-    while queue:
-        lo, hi = queue.pop(0)
-        if hi - lo < 2:
-            continue
-        mid = (lo + hi) // 2
-        order.append(mid)
-        queue += [(lo, mid), (mid, hi)]
-    return np.array(order[: steps + 1] if steps > 0 else [0])
-
-
-@lru_cache(maxsize=256)
-def _fractions(steps: int) -> np.ndarray:
-    """``linspace(0, 1, steps + 1)`` (read-only, cached)."""
-    fractions = np.linspace(0.0, 1.0, steps + 1)
-    fractions.flags.writeable = False
-    return fractions
-
-
-@lru_cache(maxsize=256)
-def _bisection_fractions(steps: int) -> np.ndarray:
-    """``linspace(0, 1, steps + 1)`` in :func:`_bisection_order` (read-only, cached)."""
-    fractions = np.linspace(0.0, 1.0, steps + 1)[_bisection_order(steps)]
-    fractions.flags.writeable = False
-    return fractions
 
 
 class PlanningProblem:
@@ -359,7 +216,7 @@ class PlanningProblem:
         depth_tolerance = float(depth_tolerance)
         if not (math.isfinite(depth_tolerance) and depth_tolerance >= 0):
             raise ValueError(f"depth_tolerance must be >= 0 metres, got {depth_tolerance!r}")
-        exact = partial(_penetrates, arm, depth_tolerance)
+        exact = partial(penetrates, arm, depth_tolerance)
         if checker == "mujoco":
             return cls(
                 arm.lower,
@@ -373,7 +230,7 @@ class PlanningProblem:
                 name="franka",
                 arm=arm,
             )
-        spheres = _SphereChecker(arm, float(resolution))
+        spheres = SphereChecker(arm, float(resolution))
         return cls(
             arm.lower,
             arm.upper,
@@ -403,7 +260,7 @@ class PlanningProblem:
             if pairs:
                 return "in collision: " + ", ".join(f"{a}–{b}" for a, b in pairs)
             checker = getattr(self._collision_batch, "__self__", None)
-            if isinstance(checker, _SphereChecker):
+            if isinstance(checker, SphereChecker):
                 return "within the safety spheres (2 mm) of " + ", ".join(checker.touching(q))
         return "in collision"
 
@@ -457,7 +314,7 @@ class PlanningProblem:
             raise ValueError(f"resolution must be positive, got {resolution}")
         delta = q_b - q_a
         steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / resolution))
-        return q_a + _fractions(steps)[:, None] * delta
+        return q_a + fractions(steps)[:, None] * delta
 
     def _first_collision(self, qs: np.ndarray) -> tuple[int, int]:
         """(index of the first colliding row of in-bounds ``qs``, or -1; rows checked)."""
@@ -515,7 +372,7 @@ class PlanningProblem:
             return bool(free)
         delta = q_b - q_a
         steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / self.resolution))
-        points = q_a + _bisection_fractions(steps)[:, None] * delta
+        points = q_a + bisection_fractions(steps)[:, None] * delta
         hit, checked = self._first_collision(points)
         self.checks += checked
         return hit < 0
