@@ -16,7 +16,17 @@ Part 2 runs the whole-body controller from A to B over random ball placements
 stalled in a local minimum (end effector slower than 1 cm/s over the last 0.5 s),
 crept (slower than 3 cm/s) or were still on their way.
 
+Part 3 is the control architecture of notebook 02 (:mod:`labkit.reactive.architecture`) over
+random placements of a wall and two balls between A and B (fixed seed), a ball sweeping across
+the planned path: the pure field (``moving_obstacle_controller`` pulled straight at B), the path
+alone (``planned_controller`` with ``repulsive_gain=0``) and path + field (``planned_controller``),
+each on the same placement and path (the reference RRT-Connect + shortcut in the model grown by
+8 cm). It counts the runs within 3 cm of B at the end without contact, those that touched
+anything, ended more than 10 cm from B (trapped: the field alone in front of the wall) or got to
+B at some moment, the median time to B, the clearance and the planning time.
+
 Usage: python benchmarks/reactive.py [--placements 100] [--seconds 4] [--seed 0]
+       [--crossings 40] [--crossing-seconds 4]
 """
 
 import argparse
@@ -180,11 +190,78 @@ def placements(pf, count: int, seconds: float, seed: int) -> None:
     print(f"  wall time {wall:.1f} s ({wall / (count * seconds):.2f} s per simulated second)")
 
 
+def crossings(pf, planning, count: int, seconds: float, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    kinds = ("field alone", "path alone", "path + field")
+    tally = {kind: dict(reached=0, touched=0, trapped=0, visited=0) for kind in kinds}
+    clearances = {kind: [] for kind in kinds}
+    times = {kind: [] for kind in kinds}
+    plan_ms, unplanned = [], 0
+    start = time.perf_counter()
+    for index in range(count):
+        crossing = reactive.random_crossing(rng)
+        problem = crossing.problem()
+        began = time.perf_counter()
+        path = reactive.plan(problem, planning.rrt_connect, planning.shortcut, seed=index)
+        plan_ms.append((time.perf_counter() - began) * 1e3)
+        if path is None:
+            unplanned += 1
+            continue
+        waypoints = path.waypoints
+        scene = crossing.scenario(waypoints, seconds=seconds)
+        sweep, goal = scene.path, scene.goal
+
+        def field(arm, t, q, qd, sweep=sweep, goal=goal):
+            return pf.moving_obstacle_controller(arm, q, goal, sweep.position(t), sweep.velocity(t))
+
+        def blind(arm, t, q, qd, sweep=sweep, waypoints=waypoints):
+            return pf.planned_controller(
+                arm, q, waypoints, sweep.position(t), sweep.velocity(t), repulsive_gain=0.0
+            )
+
+        def both(arm, t, q, qd, sweep=sweep, waypoints=waypoints):
+            return pf.planned_controller(arm, q, waypoints, sweep.position(t), sweep.velocity(t))
+
+        for kind, controller in zip(kinds, (field, blind, both), strict=True):
+            run = reactive.run_scenario(scene, controller).run
+            counts = tally[kind]
+            touched = run.min_clearance <= 0
+            counts["touched"] += touched
+            counts["reached"] += run.reached and not touched
+            counts["trapped"] += bool(run.goal_error[-1] > 0.1)
+            counts["visited"] += bool(np.isfinite(run.time_to_goal))
+            if np.isfinite(run.time_to_goal):
+                times[kind].append(run.time_to_goal)
+            clearances[kind].append(run.min_clearance)
+    wall = time.perf_counter() - start
+    planned = count - unplanned
+    print(
+        f"\narchitecture: {count} random crossings (seed {seed}; a wall and 2 balls between "
+        f"{START} and {GOAL}, a ball sweeping across the path), {seconds:g} s each, goal "
+        f"tolerance 3 cm; planned {planned}/{count}, planning median {np.median(plan_ms):.0f} ms"
+    )
+    print(
+        f"  {'':14s} {'reached, no contact':>20s} {'touched':>8s} {'> 10 cm from B':>15s} "
+        f"{'at B once':>10s} {'time to B':>10s} {'min clearance (median, lowest)':>31s}"
+    )
+    for kind in kinds:
+        n, gaps = tally[kind], np.array(clearances[kind]) * 1000
+        arrival = f"{np.median(times[kind]):.2f} s" if times[kind] else "-"
+        print(
+            f"  {kind:14s} {n['reached']:12d}/{planned:<7d} {n['touched']:8d} "
+            f"{n['trapped']:15d} {n['visited']:10d} {arrival:>10s} "
+            f"{np.median(gaps):19.1f} mm {gaps.min():7.1f} mm"
+        )
+    print(f"  wall time {wall:.1f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--placements", type=int, default=100)
     parser.add_argument("--seconds", type=float, default=4.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--crossings", type=int, default=40)
+    parser.add_argument("--crossing-seconds", type=float, default=4.0)
     args = parser.parse_args()
     # the reference, or LABKIT_SUBMISSION's implementation
     os.environ.setdefault("LABKIT_SUBMISSION", "solutions")
@@ -192,6 +269,9 @@ def main() -> None:
     timing(pf)
     if args.placements > 0:
         placements(pf, args.placements, args.seconds, args.seed)
+    if args.crossings > 0:
+        planning = exercise("planning")
+        crossings(pf, planning, args.crossings, args.crossing_seconds, args.seed)
 
 
 if __name__ == "__main__":

@@ -74,7 +74,14 @@ TOPICS: tuple[Topic, ...] = (
     Topic(
         "potential_fields",
         "02_potential_fields",
-        library=("labkit.reactive", "labkit.world2d", "labkit.viz.plot", "labkit.viz.widgets"),
+        library=(
+            "labkit.reactive",
+            "labkit.planning",
+            "labkit.world2d",
+            "labkit.viz.plot",
+            "labkit.viz.fields",
+            "labkit.viz.widgets",
+        ),
         benchmarks=("benchmarks/reactive.py",),
     ),
 )

@@ -28,6 +28,13 @@ current state; each returns a (7,) joint command and nothing else:
 9. :func:`moving_obstacle_controller` — the same with an obstacle that moves,
    using its velocity.
 
+The architecture — a global planner's path followed by the reactive layer:
+
+10. :func:`path_attractor` — a moving attractor that runs ahead of the robot
+    along a planned path;
+11. :func:`planned_controller` — the pull towards it in joint space, plus the
+    reactive part of :func:`moving_obstacle_controller`.
+
 Conventions: ``q`` holds the 7 joint angles (rad); positions are in metres in
 the world frame; a gain ``k`` multiplies a potential; distances ``D`` are
 signed (negative inside an obstacle). ``arm`` is a :class:`labkit.FrankaArm`
@@ -52,6 +59,8 @@ __all__ = [
     "field_2d",
     "joint_limit_force",
     "moving_obstacle_controller",
+    "path_attractor",
+    "planned_controller",
     "point_forces_to_torques",
     "predicted_distance",
     "project_onto_constraints",
@@ -697,5 +706,133 @@ def moving_obstacle_controller(
     qdot += (near.gradient * magnitude[:, None]).ravel() @ near.jacobian.reshape(-1, 7)
     return qdot + joint_limit_force(
         q, arm.lower, arm.upper, joint_limit_gain, joint_limit_influence
+    )
+    # END SOLUTION
+
+
+# ---------------------------------------------------- planner + reactive layer
+def path_attractor(waypoints, q, lookahead: float) -> np.ndarray:
+    r"""The moving attractor on a planned path: the path point ``lookahead`` ahead of the robot.
+
+    Graded: against the grader's own on a 2-D and a 7-D path, at points on it, beside it and
+    past its end; the planned-path tests check it first.
+
+    The waypoints :math:`w_0, \dots, w_{N-1}` make a polyline :math:`\gamma(s)`,
+    parametrised by arc length :math:`s \in [0, S]`. The robot's *progress*
+    :math:`s^*` is the arc length of the polyline point closest to ``q``. On
+    segment :math:`k` the closest point is :math:`w_k + t_k\,(w_{k+1} - w_k)` with
+
+    .. math:: t_k = \operatorname{clip}\left(
+        \frac{(q - w_k)\cdot(w_{k+1} - w_k)}{\lVert w_{k+1} - w_k\rVert^2},\ 0,\ 1\right)
+
+    and :math:`s^*` belongs to the closest of these points (the first segment on a tie).
+    The attractor (the "carrot") is
+
+    .. math:: q_c = \gamma\big(\min(s^* + L,\ S)\big), \qquad L = \text{lookahead}.
+
+    Why: it runs :math:`L` ahead of the robot along the path, waits while something
+    holds the robot back (its progress does not grow), and stops at the end of the
+    path, the goal. An attractor that advanced with time instead would run away from a
+    robot that is held back, and the pull would point straight at a far point again —
+    the pure field and its local minima.
+
+    Args:
+        waypoints: the path (N, n), e.g. ``Path.waypoints`` of a planner (joint angles).
+        q: the robot's configuration (n,).
+        lookahead: :math:`L \ge 0`, in the units of ``q`` (rad for joint angles).
+
+    Returns:
+        :math:`q_c` (n,), a new array.
+    """
+    waypoints, q = np.asarray(waypoints, dtype=float), np.asarray(q, dtype=float)
+    if waypoints.ndim != 2 or len(waypoints) < 1 or q.shape != waypoints.shape[1:]:
+        raise ValueError(
+            f"waypoints must be an (N, n) array and q an (n,) point, got shapes "
+            f"{waypoints.shape} and {q.shape}"
+        )
+    if len(waypoints) == 1:
+        return waypoints[0].copy()
+    # BEGIN SOLUTION hint: project q onto every segment (t clipped to [0, 1]), keep the closest, then walk lookahead further by arc length
+    starts, steps = waypoints[:-1], np.diff(waypoints, axis=0)
+    squared = np.einsum("ij,ij->i", steps, steps)
+    t = np.clip(np.einsum("ij,ij->i", q - starts, steps) / np.maximum(squared, 1e-300), 0.0, 1.0)
+    gaps = q - (starts + t[:, None] * steps)
+    k = int(np.argmin(np.einsum("ij,ij->i", gaps, gaps)))
+    lengths = np.sqrt(squared)
+    arc = np.concatenate([[0.0], np.cumsum(lengths)])
+    s = min(arc[k] + t[k] * lengths[k] + lookahead, arc[-1])
+    j = min(int(np.searchsorted(arc, s, side="right")) - 1, len(steps) - 1)
+    along = (s - arc[j]) / lengths[j] if lengths[j] > 0 else 1.0
+    return waypoints[j] + along * steps[j]
+    # END SOLUTION
+
+
+def planned_controller(
+    arm,
+    q,
+    waypoints,
+    obstacle_position,
+    obstacle_velocity,
+    *,
+    lookahead: float = 0.3,
+    attractive_gain: float = 20.0,
+    threshold: float = 0.15,
+    obstacle: str = "moving_obstacle",
+    repulsive_gain: float = 0.002,
+    influence: float = 0.15,
+    horizon: float = 0.2,
+    joint_limit_gain: float = 0.01,
+    joint_limit_influence: float = 0.2,
+) -> np.ndarray:
+    r"""Joint velocities that follow a planned path and react to what the plan did not know.
+
+    Graded: in the closed loop (the Franka's acceleration limits) the arm follows a stored
+    RRT-Connect path past a wall, where the pure field stalls, to the goal without touching
+    the wall, the balls or a ball that sweeps across the path.
+
+    .. math:: \dot q = F_{att}\big(q;\ q_c(q)\big) + \dot q_{react}(q)
+
+    * The attraction acts in **joint space**, towards the moving attractor
+      :math:`q_c` = :func:`path_attractor` ``(waypoints, q, lookahead)``: it is
+      :func:`attractive_force` ``(q, q_c, attractive_gain, threshold)`` on the 7 joint
+      angles (rad/s). So the arm follows the planned *posture*, not only the hand's
+      position: the planner checked the whole arm against the obstacles along the path,
+      and a field that pulls the hand alone can push the elbow into a trap.
+    * The reactive part is :func:`moving_obstacle_controller` with ``attractive_gain=0``
+      (its goal then plays no part): the whole body repelled from the static obstacles by
+      distance and from the moving one by its predicted distance, and the joints kept from
+      their limits. It takes care of what the planner did not know: the moving obstacle,
+      and the gap between the planner's model and the real obstacles.
+
+    Neither layer is enough alone: the field without the path stalls in front of the wall,
+    the path without the field is hit by the moving ball.
+
+    Args:
+        arm: a :class:`labkit.FrankaArm` (your own copy).
+        q: joint angles (7,).
+        waypoints: the planned path (N, 7), from the start to the goal configuration.
+        obstacle_position, obstacle_velocity: of the moving obstacle ``obstacle`` (3,).
+        lookahead: :math:`L` of :func:`path_attractor` (rad).
+
+    Returns:
+        :math:`\dot q` (7,) in rad/s.
+    """
+    q = np.asarray(q, dtype=float)
+    # BEGIN SOLUTION hint: the joint-space pull towards path_attractor's point, plus moving_obstacle_controller with its attraction switched off
+    carrot = path_attractor(waypoints, q, lookahead)
+    pull = attractive_force(q, carrot, attractive_gain, threshold)
+    return pull + moving_obstacle_controller(
+        arm,
+        q,
+        np.zeros(3),
+        obstacle_position,
+        obstacle_velocity,
+        obstacle=obstacle,
+        attractive_gain=0.0,
+        repulsive_gain=repulsive_gain,
+        influence=influence,
+        horizon=horizon,
+        joint_limit_gain=joint_limit_gain,
+        joint_limit_influence=joint_limit_influence,
     )
     # END SOLUTION

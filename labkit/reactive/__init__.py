@@ -24,11 +24,24 @@ student's (``solutions/potential_fields.py``).
   to goal, stall detection (a local minimum: the end effector stopped away from
   the goal).
 
+* :class:`Scenario` and :func:`run_scenario` — a closed-loop set-up described once
+  (scene, obstacles, start, goal, moving obstacle, limits) and run with any controller,
+  returning a :class:`ScenarioRun` (the run and the simulated arm).
+* :func:`simulate_point`, :func:`simulate_unicycle` — the 2-D closed loops of a point
+  and a wheeled robot driven by a planar field.
+* :class:`Crossing`, :func:`random_crossing`, :func:`plan`, :func:`planned_waypoints` —
+  the control architecture: an environment model, a global planner's path, and the
+  reactive layer that follows it past a ball the planner did not know.
+
 The pieces: :mod:`~labkit.reactive.proximity` (what the controller senses),
-:mod:`~labkit.reactive.loop` (the closed loop and its metrics), and
+:mod:`~labkit.reactive.loop` (the closed loop and its metrics),
+:mod:`~labkit.reactive.scenarios`, :mod:`~labkit.reactive.planar`,
+:mod:`~labkit.reactive.architecture`, and
 :func:`~labkit.robots.ik.inverse_kinematics` for start poses.
 """
 
+from labkit.reactive import architecture
+from labkit.reactive.architecture import Crossing, plan, planned_waypoints, random_crossing
 from labkit.reactive.loop import (
     ACCELERATION_LIMITS,
     MODES,
@@ -39,20 +52,33 @@ from labkit.reactive.loop import (
     detect_stall,
     simulate,
 )
+from labkit.reactive.planar import UnicycleRun, simulate_point, simulate_unicycle
 from labkit.reactive.proximity import Proximity, closest_points, robot_link_geoms
+from labkit.reactive.scenarios import Scenario, ScenarioRun, run_scenario
 from labkit.robots.ik import inverse_kinematics
 
 __all__ = [
     "ACCELERATION_LIMITS",
     "MODES",
     "ClearanceMonitor",
+    "Crossing",
     "Proximity",
     "Run",
+    "Scenario",
+    "ScenarioRun",
     "SinusoidPath",
+    "UnicycleRun",
+    "architecture",
     "clearance_along",
     "closest_points",
     "detect_stall",
     "inverse_kinematics",
+    "plan",
+    "planned_waypoints",
+    "random_crossing",
     "robot_link_geoms",
+    "run_scenario",
     "simulate",
+    "simulate_point",
+    "simulate_unicycle",
 ]

@@ -941,3 +941,263 @@ def test_moving_obstacle_hidden(pf):
     ball = dict(hold=(0.5, -0.1, 0.42), offset=(0.0, 0.0, 0.02), direction=(0.0, -1.0, 0.0))
     run = _moving_run(pf, **ball, seconds=MOVING_SECONDS)  # reference clears 139 mm
     _check_run(run, "a ball flying from +y past the end effector, 2 cm above it, at 2 m/s")
+
+
+# ------------------------------------------------- planner + reactive layer
+def _grader_progress(waypoints: np.ndarray, q: np.ndarray) -> tuple[float, float, float]:
+    """The grader's own progress along a path: (arc length of the path point closest to ``q``,
+    the path's length, the distance from ``q`` to that point), segment by segment."""
+    closest, progress, walked = math.inf, 0.0, 0.0
+    for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
+        segment = b - a
+        length = float(np.linalg.norm(segment))
+        share = float(np.dot(q - a, segment)) / length**2 if length > 0 else 0.0
+        share = min(max(share, 0.0), 1.0)
+        gap = float(np.linalg.norm(q - a - share * segment))
+        if gap < closest - 1e-12:  # the first segment wins a tie
+            closest, progress = gap, walked + share * length
+        walked += length
+    return progress, walked, closest
+
+
+def _grader_point_at(waypoints: np.ndarray, arc: float) -> np.ndarray:
+    """The point of the path at arc length ``arc`` (its end beyond)."""
+    for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
+        length = float(np.linalg.norm(b - a))
+        if arc <= length:
+            return a + (arc / length) * (b - a) if length > 0 else a.copy()
+        arc -= length
+    return waypoints[-1].copy()
+
+
+def _grader_attractor(waypoints: np.ndarray, q: np.ndarray, lookahead: float) -> np.ndarray:
+    progress, total, _ = _grader_progress(waypoints, q)
+    return _grader_point_at(waypoints, min(progress + lookahead, total))
+
+
+def _check_path_attractor(pf) -> None:
+    corner = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [3.0, 1.0]])
+    cases = [  # (path, q, lookahead): what each case checks
+        (corner, [0.0, 0.0], 0.5),  # at the start: L along the first segment
+        (corner, [0.8, 0.1], 0.5),  # beside the first segment: L carries it round the corner
+        (corner, [1.2, 0.5], 0.3),  # beside the second segment
+        (corner, [2.0, 0.4], 0.5),  # nearer the third segment than the second
+        (corner, [0.4, -0.3], 0.0),  # L = 0: the closest point itself
+        (corner, [2.9, 1.2], 0.5),  # near the end: it stops at the goal
+    ]
+    rng = np.random.default_rng(21)
+    path = PLANNED_PATH
+    middle = (path[4] + path[5]) / 2
+    for q in (path[0], middle + rng.normal(scale=0.05, size=7), path[-2], path[-1] + 0.1):
+        cases.append((path, q, 0.3))
+    for waypoints, q, lookahead in cases:
+        q = np.array(q, dtype=float)
+        got = returned_array(
+            pf.path_attractor(waypoints.copy(), q.copy(), lookahead), "path_attractor", q.shape
+        )
+        expected = _grader_attractor(waypoints, q, lookahead)
+        if np.abs(got - expected).max() < 1e-7:
+            continue
+        closest = _grader_attractor(waypoints, q, 0.0)
+        if np.allclose(got, closest, atol=1e-7):
+            hint = (
+                "it is the closest point of the path: the attractor does not run ahead, so the "
+                "pull vanishes where the robot stands. Walk lookahead further along the path"
+            )
+        elif np.allclose(got, waypoints[-1], atol=1e-7):
+            hint = (
+                "it jumped to the end of the path (the goal): the attractor must stay lookahead "
+                "ahead of the robot's progress, or the pull points straight at the goal again, "
+                "as the pure field's does"
+            )
+        elif any(np.allclose(got, w, atol=1e-7) for w in waypoints):
+            hint = (
+                "it is a waypoint: from the closest point, walk lookahead along the path by arc "
+                "length (segments are longer or shorter than lookahead)"
+            )
+        else:
+            hint = (
+                "the progress is the arc length of the path point closest to q (project q onto "
+                "every segment, t clipped to [0, 1], keep the closest); the attractor lies "
+                "lookahead further along the path, at most at its end"
+            )
+        raise AssertionError(
+            f"on the path {fmt(waypoints, 3)} with q = {fmt(q, 3)} and lookahead = {lookahead} "
+            f"the attractor should be {fmt(expected)}, got {fmt(got)}: {hint}"
+        )
+
+
+PREREQUISITES["path_attractor"] = ("test_path_attractor", _check_path_attractor)
+PLANNED = (*MOVING, "path_attractor")
+PLANNED_GAINS = dict(
+    lookahead=0.3,
+    attractive_gain=20.0,
+    threshold=0.15,
+    repulsive_gain=0.002,
+    influence=0.15,
+    horizon=0.2,
+    joint_limit_gain=0.01,
+    joint_limit_influence=0.2,
+)
+PLANNED_GOAL = np.array([0.45, 0.3, 0.4])
+# the reference is within the 3 cm tolerance for good after 1.64 s (visible) and 1.74 s (hidden)
+PLANNED_SECONDS = 3.0
+# The placement of the visible test: a wall across the straight line from A = (0.45, -0.3, 0.4)
+# to B = PLANNED_GOAL and two balls (drawn by labkit.reactive.random_crossing, rounded to mm), a
+# path planned by the reference RRT-Connect + shortcut in the scene with the obstacles grown by
+# 8 cm (labkit.reactive.Crossing.problem; verify_path finds nothing in the real scene), and the
+# ball sweeping across the middle of the path (Crossing.sweep), which the planner did not know.
+PLANNED_OBSTACLES = (
+    labkit.Sphere((0.674, 0.006, 0.789), 0.033, name="ball_0"),
+    labkit.Sphere((0.523, -0.062, 0.711), 0.037, name="ball_1"),
+    labkit.Box((0.509, 0.04, 0.411), (0.137, 0.02, 0.161), name="wall"),
+)
+PLANNED_PATH = np.array(
+    [
+        [-0.2374, -0.1872, -0.2945, -2.1434, -0.2347, 2.1607, 0.7854],
+        [-0.2372, -0.1872, -0.2946, -2.1431, -0.2350, 2.1607, 0.7848],
+        [-0.2412, -0.2018, -0.2825, -2.0917, -0.2228, 2.1895, 0.6542],
+        [-0.2879, -0.3319, -0.1530, -1.7169, -0.0909, 2.4386, -0.2129],
+        [-0.3213, -0.3954, -0.0704, -1.6145, -0.0052, 2.5518, -0.3535],
+        [-0.2566, -0.3784, 0.0590, -1.5902, 0.0626, 2.4891, -0.3303],
+        [-0.1737, -0.3502, 0.1938, -1.5907, 0.1148, 2.4155, -0.2675],
+        [-0.1475, -0.3385, 0.2177, -1.6113, 0.1086, 2.4010, -0.2267],
+        [-0.0521, -0.2975, 0.2920, -1.6914, 0.0845, 2.3551, -0.0739],
+        [0.2604, -0.1800, 0.3414, -2.1115, 0.1692, 2.1828, 0.7120],
+        [0.2374, -0.1872, 0.2945, -2.1434, 0.2347, 2.1607, 0.7854],
+    ]
+)
+PLANNED_SWEEP = reactive.SinusoidPath((0.6596, -0.0912, 0.8925), (0.25, 0.0, 0.0), 3.5, 2.705)
+
+
+def _planned_run(pf, obstacles, waypoints, sweep) -> reactive.Run:
+    """The closed loop of the architecture: the submission's planned_controller on the stored
+    path, the ball sweeping across it, the Franka's acceleration limits."""
+    ball = labkit.Sphere(sweep.position(0.0), 0.05, name="moving_obstacle", moving=True)
+    scene = [*obstacles, ball]
+    student, sim = labkit.load_arm("table", obstacles=scene), labkit.load_arm("table", scene)
+    command = _command(pf.planned_controller, "planned_controller")
+
+    def controller(t, q, qd):
+        return command(
+            student, q, waypoints.copy(), sweep.position(t), sweep.velocity(t), **PLANNED_GAINS
+        )
+
+    return reactive.simulate(
+        sim,
+        controller,
+        PLANNED_SECONDS,
+        PLANNED_GOAL,
+        q0=waypoints[0],
+        path=sweep,
+        tolerance=0.03,
+        acceleration_limits=reactive.ACCELERATION_LIMITS,
+    )
+
+
+def _check_planned(run: reactive.Run, waypoints: np.ndarray, what: str) -> None:
+    """Feedback on a run of the architecture: which layer failed, from where the arm went."""
+    if run.min_clearance <= 0:
+        k = int(np.argmin(run.clearance))
+        robot, obstacle = run.closest[k]
+        if obstacle == "moving_obstacle":
+            hint = (
+                "the planner did not know this ball; the reactive part (moving_obstacle_controller "
+                "with attractive_gain=0, added to the pull) must keep the whole arm away from it"
+            )
+        else:
+            hint = (
+                "the planned path keeps 8 cm from it, so the arm left the path: the pull acts in "
+                "joint space, towards path_attractor's point, and the reactive part repels"
+            )
+        raise AssertionError(
+            f"{what}: the arm touched the {'sweeping ball' if obstacle == 'moving_obstacle' else obstacle} "
+            f"at t = {run.t[k]:.3f} s ({robot}, penetration {-run.clearance[k] * 1000:.1f} mm): {hint}"
+        )
+    if run.reached:
+        return
+    progress, total, off = _grader_progress(waypoints, run.q[-1])
+    where = (
+        f"{what}: the end effector did not reach the goal {fmt(run.goal)} within {run.t[-1]:.1f} s; "
+        f"it ended {run.goal_error[-1]:.3f} m away (tolerance {run.tolerance} m), "
+        f"{progress / total:.0%} along the path and {off:.2f} rad from it"
+    )
+    # reference: 100 % along, 0.00 rad off. Measured on the wrong answers (visible, hidden): a
+    # pull straight at the goal configuration ends 0.50 and 0.47 rad off the path (2 % and 0 %
+    # along, stalled in front of the wall); an attractor that never advances 2 % along and
+    # 0.01 rad off. The thresholds sit between them
+    if off > 0.3:
+        hint = (
+            "the arm left the planned path and "
+            + ("stopped: a local minimum, " if run.stalled else "is stuck, ")
+            + "as the pure field's pull straight at the goal is. The pull must be towards "
+            "path_attractor's point on the path, in joint space"
+        )
+    elif progress < 0.1 * total:
+        hint = (
+            "the arm barely left the start: the pull must be towards a point lookahead ahead of "
+            "its progress (path_attractor), or it vanishes where the arm stands"
+        )
+    else:
+        hint = "it stayed near the path: is the pull strong enough to carry it to the end?"
+    raise AssertionError(f"{where}: {hint}")
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_path_attractor(pf):
+    """path_attractor: the path point lookahead ahead of the robot's progress, stopping at the end"""
+    _check_path_attractor(pf)
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(30)
+def test_planned_path(pf):
+    """planner + reactive layer: past a wall where the pure field stalls, a ball sweeping across"""
+    _needs(pf, *PLANNED)
+    run = _planned_run(pf, PLANNED_OBSTACLES, PLANNED_PATH, PLANNED_SWEEP)
+    # reference: clears everything by 95 mm, at the goal after 1.64 s, 13 mm from it at the end.
+    # Measured in the same loop: the pure field ends 394 mm away in front of the wall; the path
+    # alone (repulsive_gain = 0) is hit by the sweeping ball, 14 mm deep
+    _check_planned(
+        run, PLANNED_PATH, "following a planned path past a wall, a ball sweeping across"
+    )
+
+
+PLANNED_HIDDEN_OBSTACLES = (
+    labkit.Sphere((0.624, -0.07, 0.666), 0.064, name="ball_0"),
+    labkit.Sphere((0.539, 0.024, 0.693), 0.059, name="ball_1"),
+    labkit.Box((0.514, 0.025, 0.383), (0.088, 0.02, 0.133), name="wall"),
+)
+PLANNED_HIDDEN_PATH = np.array(
+    [
+        [-0.2374, -0.1872, -0.2945, -2.1434, -0.2347, 2.1607, 0.7854],
+        [-0.2254, -0.1930, -0.2996, -2.1168, -0.2553, 2.1633, 0.7366],
+        [-0.2557, -0.2573, -0.2010, -1.8532, -0.0583, 2.3598, -0.0785],
+        [-0.2913, -0.2743, -0.1288, -1.7261, 0.0100, 2.4451, -0.2779],
+        [-0.3015, -0.2746, -0.1116, -1.7039, 0.0170, 2.4583, -0.2769],
+        [-0.2379, -0.3372, 0.1703, -1.4747, 0.1923, 2.5033, -0.3204],
+        [-0.1563, -0.3217, 0.2482, -1.5293, 0.2025, 2.4273, -0.2331],
+        [-0.1442, -0.3172, 0.2569, -1.5440, 0.1999, 2.4171, -0.2118],
+        [0.0936, -0.2305, 0.4108, -1.8352, 0.1461, 2.2348, 0.2136],
+        [0.1836, -0.1979, 0.4621, -1.9460, 0.1244, 2.1726, 0.3781],
+        [0.2445, -0.1800, 0.4393, -2.0227, 0.1012, 2.1873, 0.5127],
+        [0.2457, -0.1846, 0.3115, -2.1318, 0.2109, 2.1687, 0.7587],
+        [0.2374, -0.1872, 0.2945, -2.1434, 0.2347, 2.1607, 0.7854],
+    ]
+)
+PLANNED_HIDDEN_SWEEP = reactive.SinusoidPath(
+    (0.6749, -0.0254, 0.9164), (0.25, 0.0, 0.0), 3.5, 4.064
+)
+
+
+@pytest.mark.points(2)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(30)
+def test_planned_path_hidden(pf):
+    """planner + reactive layer with another wall, other balls and another sweep"""
+    _needs(pf, *PLANNED)
+    run = _planned_run(pf, PLANNED_HIDDEN_OBSTACLES, PLANNED_HIDDEN_PATH, PLANNED_HIDDEN_SWEEP)
+    # reference (another random_crossing): clears everything by 62 mm, at the goal after 1.74 s,
+    # 6 mm from it at the end; the pure field ends 419 mm away, the path alone is hit 11 mm deep
+    _check_planned(run, PLANNED_HIDDEN_PATH, "a planned path past another wall and sweep")
