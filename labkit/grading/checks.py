@@ -51,6 +51,8 @@ def returned_array(
 def fmt(values, digits: int = 4) -> str:
     """A short, readable rendering of numbers for feedback: ``[0.1, -0.25, 1.0]``."""
     array = np.asarray(values, dtype=float)
+    if array.ndim > 1:  # one line, not numpy's line per row: feedback is a sentence
+        return "[" + ", ".join(fmt(row, digits) for row in array) + "]"
     return np.array2string(
         array, precision=digits, suppress_small=True, separator=", ", max_line_width=200
     )
