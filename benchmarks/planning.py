@@ -299,6 +299,15 @@ def verify(problem: PlanningProblem, waypoints, label: str) -> list[str]:
     return [f"{label}: {text}" for text in verify_path(problem, waypoints)]
 
 
+def judge(run: Run, arm: FrankaArm, checked: PlanningProblem, raw: np.ndarray, seed: int) -> None:
+    """The same post-processing for every row: labkit's shortcut, ``verify_path`` of the raw and
+    shortcut paths, and their deepest MuJoCo penetration at 4x finer resolution."""
+    short = reference.shortcut(checked, raw, np.random.default_rng(seed), SHORTCUT_ITERATIONS)
+    run.shortcut = short.length()
+    run.invalid = verify(checked, raw, "raw") + verify(checked, short, "shortcut")
+    run.deepest = max(deepest_penetration(arm, w, RESOLUTION / 4) for w in (raw, short.waypoints))
+
+
 def _out_of_time(signum: int, frame: object) -> None:
     raise OutOfTime
 
@@ -336,12 +345,7 @@ def run_labkit(
     run = Run(path is not None, elapsed, problem.checks)
     if path is not None:
         run.length = path.length()
-        short = reference.shortcut(checked, path, np.random.default_rng(seed), SHORTCUT_ITERATIONS)
-        run.shortcut = short.length()
-        run.invalid = verify(checked, path, "raw") + verify(checked, short, "shortcut")
-        run.deepest = max(
-            deepest_penetration(arm, w, RESOLUTION / 4) for w in (path.waypoints, short.waypoints)
-        )
+        judge(run, arm, checked, path.waypoints, seed)
     return run
 
 
@@ -362,18 +366,12 @@ def run_ompl(
     solved = bool(setup.haveExactSolutionPath())
     run = Run(solved, elapsed, checker.calls)
     if solved:
-        raw = waypoints_of(setup.getSolutionPath())
         run.length = float(setup.getSolutionPath().length())
-        short = reference.shortcut(checked, raw, np.random.default_rng(seed), SHORTCUT_ITERATIONS)
-        run.shortcut = short.length()
+        judge(run, arm, checked, waypoints_of(setup.getSolutionPath()), seed)
         setup.simplifySolution()
         simplified = waypoints_of(setup.getSolutionPath())
         run.simplified = float(setup.getSolutionPath().length())
-        run.invalid = verify(checked, raw, "raw") + verify(checked, short, "shortcut")
         run.invalid_simplified = verify(checked, simplified, "simplified")
-        run.deepest = max(
-            deepest_penetration(arm, w, RESOLUTION / 4) for w in (raw, short.waypoints)
-        )
     return run
 
 

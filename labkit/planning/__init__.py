@@ -1,14 +1,9 @@
 """Planning: problems shared by the 2-D worlds and the Franka arm, paths, the path checker.
 
-A :class:`PlanningProblem` is a configuration space ``C = [lower, upper] ⊂ R^dof``
-with a collision test, a start and a goal. A configuration ``q`` is *valid*
-when ``lower <= q <= upper`` and it is collision-free. A straight segment
-``q(t) = q_a + t (q_b - q_a)``, ``t ∈ [0, 1]``, is valid when the
-configurations ``q(k / n)``, ``k = 0..n`` with ``n = ceil(‖q_b - q_a‖ / resolution)``
-are (so consecutive checks are at most ``resolution`` apart, Euclidean).
-
-Student planners return a :class:`Path`; the grader calls :func:`verify_path`,
-which re-checks the path at a finer resolution than the planner used.
+A :class:`PlanningProblem` is a box-bounded configuration space with a collision test,
+a start and a goal (its module says how segments are checked). Student planners return
+a :class:`Path`; the grader calls :func:`verify_path`, which re-checks the path at a
+finer resolution than the planner used.
 
 The pieces: :mod:`~labkit.planning.problem` (:class:`PlanningProblem`),
 :mod:`~labkit.planning.path` (:class:`Path`), :mod:`~labkit.planning.verify`

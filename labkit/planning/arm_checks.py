@@ -6,14 +6,12 @@ penetration test for the path checker (see :meth:`PlanningProblem.from_arm
 from __future__ import annotations
 
 import hashlib
-import math
 from collections import OrderedDict
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from labkit.geometry.arm_model import ArmSphereModel
-from labkit.planning.sampling import bisection_fractions
 
 if TYPE_CHECKING:
     from labkit.robots.arm import FrankaArm
@@ -108,19 +106,19 @@ class SphereChecker:
                 return sphere_hit
         return hit
 
-    def edge(self, q_a: np.ndarray, q_b: np.ndarray) -> tuple[bool, int]:
-        delta = q_b - q_a
-        steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / self.resolution))
-        points = q_a + bisection_fractions(steps)[:, None] * delta
+    def edge(self, points: np.ndarray) -> tuple[bool, int]:
+        """Whether the segment from ``points[0]`` to ``points[1]`` is free: MuJoCo at its
+        sample ``points`` (ends first), then the sphere model's certificate."""
         hit = self.arm._first_collision_unchecked(points)
         if hit >= 0:
             return False, hit + 1
         # resolution is Euclidean in the problem, max-norm in the model: the same or finer
-        check = self.model.edge_free(q_a, q_b, resolution=self.resolution)
+        check = self.model.edge_free(points[0], points[1], resolution=self.resolution)
         return check.free, len(points) + check.checked
 
-    def touching(self, q: np.ndarray) -> list[str]:
-        """What the spheres touch at ``q``: obstacle names and ``link–link`` for self pairs."""
+    def reason(self, q: np.ndarray) -> str:
+        """Why the spheres reject ``q``: the obstacles they touch, and ``link–link`` for self
+        pairs."""
         model = self.model
         clearance = model.clearance(q[None])
         names = model.arm.model.geom
@@ -132,4 +130,5 @@ class SphereChecker:
         for a, b in model.pairs[clearance.self_pairs[0] <= 0]:
             geoms = sorted(names(int(model.spheres.geom[k])).name for k in (a, b))
             found.add("–".join(geoms))
-        return sorted(found) or ["nothing (a numerical edge case)"]
+        touching = sorted(found) or ["nothing (a numerical edge case)"]
+        return "within the safety spheres (2 mm) of " + ", ".join(touching)

@@ -3,9 +3,12 @@
 A :class:`PlanningProblem` is a configuration space ``C = [lower, upper] ⊂ R^dof``
 with a collision test, a start and a goal. A configuration ``q`` is *valid*
 when ``lower <= q <= upper`` and it is collision-free. A straight segment
-``q(t) = q_a + t (q_b - q_a)``, ``t ∈ [0, 1]``, is valid when the
+``q(t) = q_a + t (q_b - q_a)``, ``t ∈ [0, 1]``, is checked at the
 configurations ``q(k / n)``, ``k = 0..n`` with ``n = ceil(‖q_b - q_a‖ / resolution)``
-are (so consecutive checks are at most ``resolution`` apart, Euclidean).
+(so consecutive checks are at most ``resolution`` apart, Euclidean); the 2-D
+worlds' safety margin and the arm's certified test make every accepted segment
+collision-free in between too (:meth:`PlanningProblem.from_world`,
+:meth:`PlanningProblem.from_arm`).
 
 Student planners return a :class:`~labkit.planning.path.Path`; the grader
 calls :func:`~labkit.planning.verify.verify_path`, which re-checks the path at a
@@ -83,11 +86,13 @@ class PlanningProblem:
     :meth:`FrankaArm.first_collision`); without it, ``collision_batch`` is
     called on growing chunks of the batch.
 
-    ``edge_check`` (optional) tests a whole segment at once and returns
-    ``(free, configurations checked)``; when given, :meth:`edge_valid` asks it
-    instead of sampling the segment at ``resolution`` — for a test that
-    certifies every configuration along the segment, not only the sampled
-    ones (the arm's, see :meth:`from_arm`).
+    ``edge_check`` (optional) decides a whole segment from its sample points
+    (those :meth:`edge_valid` would check, ends first) and returns ``(free,
+    configurations checked)``; when given, :meth:`edge_valid` asks it instead
+    of checking the points alone — for a test that certifies every
+    configuration along the segment, not only the sampled ones (the arm's, see
+    :meth:`from_arm`). ``collision_reason`` (optional) says why a configuration
+    collides where the arm's MuJoCo contacts do not.
     """
 
     #: size of the first chunk when ``first_collision`` is emulated with ``collision_batch``
@@ -104,7 +109,8 @@ class PlanningProblem:
         *,
         exact_collision_batch: Callable[[np.ndarray], np.ndarray] | None = None,
         first_collision: Callable[[np.ndarray], int] | None = None,
-        edge_check: Callable[[np.ndarray, np.ndarray], tuple[bool, int]] | None = None,
+        edge_check: Callable[[np.ndarray], tuple[bool, int]] | None = None,
+        collision_reason: Callable[[np.ndarray], str] | None = None,
         margin: float = 0.0,
         name: str = "problem",
         world: World2D | None = None,
@@ -131,6 +137,7 @@ class PlanningProblem:
         self._exact_collision_batch = exact_collision_batch or collision_batch
         self._first_collision_fn = first_collision
         self._edge_check = edge_check
+        self._collision_reason = collision_reason
         self.margin = float(margin)
         self.start = self._check_endpoint(start, "start")
         self.goal = self._check_endpoint(goal, "goal")
@@ -241,6 +248,7 @@ class PlanningProblem:
             exact_collision_batch=exact,
             first_collision=spheres.first_collision,
             edge_check=spheres.edge,
+            collision_reason=spheres.reason,
             name="franka",
             arm=arm,
         )
@@ -259,9 +267,8 @@ class PlanningProblem:
             pairs = sorted({tuple(sorted((a, b))) for a, b, _ in self.arm.contacts(q)})
             if pairs:
                 return "in collision: " + ", ".join(f"{a}–{b}" for a, b in pairs)
-            checker = getattr(self._collision_batch, "__self__", None)
-            if isinstance(checker, SphereChecker):
-                return "within the safety spheres (2 mm) of " + ", ".join(checker.touching(q))
+        if self._collision_reason is not None:
+            return self._collision_reason(q)
         return "in collision"
 
     # ------------------------------------------------------------ validation
@@ -366,13 +373,13 @@ class PlanningProblem:
         if not ((q_b >= lower).all() and (q_b <= upper).all()):
             self.checks += 2  # q_a first, as in the order below
             return False
-        if self._edge_check is not None:
-            free, checked = self._edge_check(q_a, q_b)
-            self.checks += int(checked)
-            return bool(free)
         delta = q_b - q_a
         steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / self.resolution))
         points = q_a + bisection_fractions(steps)[:, None] * delta
+        if self._edge_check is not None:
+            free, checked = self._edge_check(points)
+            self.checks += int(checked)
+            return bool(free)
         hit, checked = self._first_collision(points)
         self.checks += checked
         return hit < 0
