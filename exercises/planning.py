@@ -224,15 +224,15 @@ def rrt_connect(
     Trees grow from the start and from the goal. Each iteration extends one
     tree by one step towards a random sample; if that succeeds, the other
     tree *connects*: it steps towards the new node repeatedly (nodes every
-    ``step_size``) until it reaches it (solved) or a step is invalid. Then
-    the trees swap roles. Stats: ``{"nodes", "parents", "iterations",
+    ``step_size``, each edge checked) until it reaches it (solved) or an edge is
+    invalid. Then the trees swap roles. Stats: ``{"nodes", "parents", "iterations",
     "checks", "time"}`` of the start tree.
 
     Graded: valid paths for most seeds through the narrow gap, and for every
     seed in the three Franka scenes.
     """
 
-    raise NotImplementedError("implement rrt_connect in exercises/planning.py (hint: in the connect step, problem.first_invalid(points) stops at the first collision)")
+    raise NotImplementedError("implement rrt_connect in exercises/planning.py (hint: connect is extend repeated: steer, check the edge, add, until the target is reached or an edge is invalid)")
 
 
 def rrt_star(

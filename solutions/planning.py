@@ -337,40 +337,32 @@ def rrt_connect(
     Trees grow from the start and from the goal. Each iteration extends one
     tree by one step towards a random sample; if that succeeds, the other
     tree *connects*: it steps towards the new node repeatedly (nodes every
-    ``step_size``) until it reaches it (solved) or a step is invalid. Then
-    the trees swap roles. Stats: ``{"nodes", "parents", "iterations",
+    ``step_size``, each edge checked) until it reaches it (solved) or an edge is
+    invalid. Then the trees swap roles. Stats: ``{"nodes", "parents", "iterations",
     "checks", "time"}`` of the start tree.
 
     Graded: valid paths for most seeds through the narrow gap, and for every
     seed in the three Franka scenes.
     """
 
-    # BEGIN SOLUTION hint: in the connect step, problem.first_invalid(points) stops at the first collision
+    # BEGIN SOLUTION hint: connect is extend repeated: steer, check the edge, add, until the target is reached or an edge is invalid
     def connect(tree: Tree, target: np.ndarray) -> int | None:
         """Grow ``tree`` straight towards ``target``; the index of the node at ``target``, or None.
 
-        The segment from the nearest node to ``target`` is checked at the
-        problem's resolution from the near end up to its first invalid point
-        (``first_invalid``; checking the rest of a blocked segment would be
-        wasted); nodes are added every ``step_size`` up to the last valid point
-        before the first collision.
+        From the nearest node, steps of ``step_size`` towards ``target``, each edge
+        checked with ``problem.edge_valid`` (for the arm, certified free along its
+        whole length) and kept as a node, until ``target`` is reached (solved) or an
+        edge is invalid (the nodes before it stay in the tree).
         """
-        near = tree.nearest(target)
-        q_near = tree.nodes[near]
-        points = problem.edge_points(q_near, target)
-        n = len(points) - 1
-        hit = problem.first_invalid(points[1:])  # points[hit + 1] is the first invalid one
-        reach = n if hit < 0 else hit  # the last valid index
-        gap = problem.distance(q_near, target)
-        steps = math.floor(reach / n * gap / step_size) if gap > 0 else 0
-        parent = near
-        for k in range(1, steps + 1):
-            parent = tree.add(q_near + (k * step_size / gap) * (target - q_near), parent)
-        if reach < n:
-            return None
-        if not np.array_equal(tree.nodes[parent], target):
-            parent = tree.add(target.copy(), parent)
-        return parent
+        parent = tree.nearest(target)
+        while True:
+            q = tree.nodes[parent]
+            q_new = steer(q, target, step_size)
+            if not problem.edge_valid(q, q_new):
+                return None
+            parent = tree.add(q_new, parent)
+            if np.array_equal(q_new, target):
+                return parent
 
     started = time.perf_counter()
     trees = [Tree(problem.start), Tree(problem.goal)]

@@ -1,4 +1,4 @@
-"""Geometry of the Franka for fast, conservative collision checks in numpy.
+"""Geometry of the Franka for fast, conservative collision checks.
 
 - :mod:`~labkit.geometry.chain` — :class:`KinematicChain`, the arm's bodies and joints
   as plain arrays (shared with symbolic kinematics), and batch forward kinematics;
@@ -14,6 +14,8 @@
 - :mod:`~labkit.geometry.edges` — motion bounds and certified edges;
 - :mod:`~labkit.geometry.arm_model` — :class:`ArmSphereModel`: batch collision checks,
   clearances, motion bounds and certified edges for a scene;
+- :mod:`~labkit.geometry.compiled` — the model's checks and certificate compiled with
+  numba (cached next to the file after the first compilation);
 - :mod:`~labkit.geometry.symbolic` — :class:`SymbolicArm`: the same spheres in CasADi
   (symbolic kinematics, exact distances, trajectories mapped in one call) for trajectory
   optimisation, with its distances in :mod:`~labkit.geometry.symbolic_distance`. Loaded

@@ -1,7 +1,7 @@
-"""The Franka as spheres in its scene: batch collision checks and certified edges in numpy.
+"""The Franka as spheres in its scene: batch collision checks and certified edges.
 
 :class:`ArmSphereModel` puts the covering of :mod:`labkit.geometry.spheres` on the
-numpy forward kinematics of :mod:`labkit.geometry.chain` and checks it against the
+forward kinematics of :mod:`labkit.geometry.chain` and checks it against the
 environment geoms of the scene (boxes, spheres, capsules, the floor plane;
 moving obstacles at their pose in ``arm.data`` when the model is built or
 :meth:`~ArmSphereModel.sync` is called) and against itself, on exactly the geom
@@ -13,26 +13,23 @@ obstacle (or the same other link): the model never calls a configuration free
 that MuJoCo calls colliding. It may call a free one colliding where only the
 spheres' slack (≤ 2 mm by default) touches.
 
-**Batched.** N configurations are checked in one pass of numpy calls whose number
-does not grow with N. Environment distances go through a grid of lower bounds
+**Compiled.** The checks run in :mod:`labkit.geometry.compiled` (numba), one loop per
+configuration. Environment distances go through a grid of lower bounds
 (:mod:`labkit.geometry.obstacles`: at each node the distances to the nearest and the
 second nearest obstacle, less ``(√3/2) h``, the farthest a point lies from its nearest node
 at spacing ``h``, the distance being 1-Lipschitz): one look-up bounds a sphere's clearance
 from below, and one exact sphere–obstacle distance makes it exact. The grid covers every
-position a sphere can reach at any configuration (a bound along the chain), so no look-up
-falls outside it. Each robot geom's bounding sphere is looked up first, and only the
-spheres of geoms near something after it. Self pairs go from the geoms' bounding spheres
-to their axes to the sphere pairs; geom pairs that no configuration can bring together are
-dropped (:mod:`labkit.geometry.self_pairs`: at any configuration by a lower bound along
-the chain, within the joint limits by a Lipschitz proof; a batch with a row beyond the
-limits checks them all).
+position a sphere can reach at any configuration (a bound along the chain). Self pairs go
+from the geoms' bounding spheres to their axes to the sphere pairs; geom pairs that no
+configuration can bring together are dropped (:mod:`labkit.geometry.self_pairs`: at any
+configuration by a lower bound along the chain, within the joint limits by a Lipschitz
+proof; a configuration beyond the limits checks them all).
 
-Measured on these shared 2-core machines (one core, benchmarks/collision.py,
-table_clutter): ~270k configurations/s at batch 256, 1.3–1.7× MuJoCo's own
-batch loop in the same run; ~60k/s at batch 16; ~6k/s for one configuration
-(one pass costs ~60 numpy calls: a single configuration is MuJoCo's case). A
-plain loop over the same arrays compiled with numba reached 1.2M/s at batch
-256 and 250k/s for one configuration (not a dependency of labkit).
+Measured on these shared 2-core machines (one core, ``benchmarks/collision.py``,
+table_clutter): about 660k configurations/s in batches of 256, 550k/s in batches of 16 and
+190k/s one at a time (3.3×, 2.7× and 0.9× MuJoCo's own ``mj_kinematics`` +
+``mj_collision`` loop in the same run). The same passes in numpy cost about 60 array
+calls whatever the batch: 270k/s at 256, 6k/s one at a time.
 
 **Certified edges.** :meth:`ArmSphereModel.edge_free` proves a whole straight
 joint-space segment free under the sphere model (not only sampled points;
@@ -47,9 +44,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from labkit.geometry.chain import KinematicChain
+from labkit.geometry import compiled
+from labkit.geometry.chain import FIXED, HINGE, KinematicChain
+from labkit.geometry.compiled import SphereArrays
 from labkit.geometry.contacts import collides_with
-from labkit.geometry.distance import segment_distance
 from labkit.geometry.edges import CertifiedEdges, EdgeCheck
 from labkit.geometry.obstacles import Obstacles, _Grid, configurations_near_obstacles
 from labkit.geometry.self_pairs import SelfPairs
@@ -178,44 +176,22 @@ class ArmSphereModel(SelfPairs, CertifiedEdges):
         self._group_radius = np.array(radii)
         self._segment_local = np.array(segments)  # (G, 2, 3)
         self._segment_radius = np.array(segment_radii)
-        size = max(len(m) for m in self._members)
-        # members padded by repeating the first (harmless for min and any)
-        self._member_table = np.array(
-            [np.concatenate([m, np.full(size - len(m), m[0])]) for m in self._members]
-        )
-        # Per body, the local points whose world positions a pass computes: its spheres,
-        # its groups' centres and segment ends, side by side as columns of one
-        # (3N, points) array, so that each body is one matrix product into a slice of it.
-        ns, ng = len(spheres), len(self._hosts)
+        # Per body, the sphere centres in it, side by side as columns of one (3N, S) array,
+        # so that each body is one matrix product into a slice of it (numpy passes).
         self._point_slices = []
-        self._sphere_col = np.zeros(ns, dtype=int)
-        self._group_col = np.zeros(ng, dtype=int)
-        self._segment_col = np.zeros((ng, 2), dtype=int)
+        self._sphere_col = np.zeros(len(spheres), dtype=int)
         column = 0
         for b in range(self._nbody):
             s_idx = np.flatnonzero(spheres.body == b)
-            g_idx = np.flatnonzero(self._group_body == b)
-            local = np.concatenate(
-                [
-                    spheres.centre[s_idx],
-                    self._group_centre[g_idx],
-                    self._segment_local[g_idx, 0],
-                    self._segment_local[g_idx, 1],
-                ]
-            )
-            if not len(local):
+            if not len(s_idx):
                 continue
-            homogeneous = np.vstack([local.T, np.ones(len(local))])  # (4, k)
-            k, m = len(s_idx), len(g_idx)
-            self._sphere_col[s_idx] = column + np.arange(k)
-            self._group_col[g_idx] = column + k + np.arange(m)
-            self._segment_col[g_idx, 0] = column + k + m + np.arange(m)
-            self._segment_col[g_idx, 1] = column + k + 2 * m + np.arange(m)
-            self._point_slices.append((b, homogeneous, slice(column, column + len(local))))
-            column += len(local)
+            homogeneous = np.vstack([spheres.centre[s_idx].T, np.ones(len(s_idx))])  # (4, k)
+            self._sphere_col[s_idx] = column + np.arange(len(s_idx))
+            self._point_slices.append((b, homogeneous, slice(column, column + len(s_idx))))
+            column += len(s_idx)
         self._npoints = column
         # grid extent: every sphere and group centre at every configuration
-        world_groups = np.stack([self._group_world(g) for g in range(ng)])
+        world_groups = np.stack([self._group_world(g) for g in range(len(self._hosts))])
         root = self._anchor[self._hinges(self._nbody - 1)[0]]
         lows, highs = [], []
         for point, body in zip(
@@ -261,23 +237,81 @@ class ArmSphereModel(SelfPairs, CertifiedEdges):
             ],
             dtype=bool,
         ).reshape(len(self.spheres), len(self.obstacles))
-        # spheres and groups that meet no obstacle are left out of the environment pass
-        groups = np.flatnonzero([self.allowed[m].any() for m in self._members])
+        # spheres that meet no obstacle are left out of the environment pass
         self._env_spheres = np.flatnonzero(self.allowed.any(axis=1))
-        self._env_group_cols = self._group_col[groups]
-        self._env_group_radius = self._group_radius[groups]
-        self._env_member_table = self._member_table[groups]
         lower, upper = self._extent
         margin = 2 * self.grid_step
         self._grid = _Grid(self.obstacles, lower - margin, upper + margin, self.grid_step)
         # infinite where a sphere may not meet the obstacle: it can never be the reason
         self._allowed_inf = np.where(self.allowed, 0.0, np.inf)
-        self._allowed_flat = self._allowed_inf.ravel()
+        self._compiled = self._compiled_arrays()
+
+    def _compiled_arrays(self) -> SphereArrays:
+        """The arrays of :mod:`labkit.geometry.compiled` for this model (after :meth:`sync`)."""
+        chain, nb, grid = self.chain, self._nbody, self._grid
+        offsets = chain._offsets[:nb, :3, :].copy()
+        post = np.tile(np.eye(4)[:3], (nb, 1, 1))
+        joint = np.full(nb, -1)
+        for b in range(nb):
+            if chain.parent[b] < 0:
+                world = np.vstack([chain._world, [0.0, 0.0, 0.0, 1.0]])
+                offsets[b] = (world @ chain._offsets[b])[:3]
+            if chain.joint_kind[b] == HINGE:
+                joint[b] = chain.joint_index[b]
+                if chain._post[b] is not None:
+                    post[b] = chain._post[b][:3]
+            elif chain.joint_kind[b] != FIXED:
+                raise ValueError(f"body {chain.names[b]!r} carries spheres and slides")
+        return SphereArrays.make(
+            offsets=offsets,
+            post=post,
+            has_post=[p is not None for p in chain._post[:nb]],
+            parent=chain.parent[:nb],
+            joint=joint,
+            ref=chain._ref,
+            lower=self.arm.lower,
+            upper=self.arm.upper,
+            sphere_body=self.spheres.body,
+            sphere_centre=self.spheres.centre,
+            sphere_radius=self.spheres.radius,
+            env_spheres=self._env_spheres,
+            grid_scale=grid.scale,
+            grid_shift=grid.shift,
+            grid_shape=grid.shape,
+            grid_strides=grid.strides,
+            grid_first=grid.first,
+            grid_second=grid.second,
+            grid_nearest=grid.nearest,
+            obs_pos=self.obstacles.pos,
+            obs_rot_t=self.obstacles.rot.transpose(0, 2, 1),
+            obs_half=self.obstacles.half,
+            obs_round=self.obstacles.rounding,
+            allowed_inf=self._allowed_inf,
+            group_centre=self._group_centre,
+            group_body=self._group_body,
+            group_segment=self._segment_local,
+            group_segment_radius=self._segment_radius,
+            gp_groups=self._group_pairs,
+            gp_threshold=self._group_radius[self._group_pairs].sum(axis=1),
+            gp_start=self._pair_start,
+            gp_count=self._pair_count,
+            gp_apart=self._apart,
+            pairs=self.pairs,
+            pair_radius=self._pair_radius,
+            reach=self.reach,
+            gp_reach=np.array(
+                [
+                    self.pair_reach[start : start + count].max(axis=0, initial=0.0)
+                    for start, count in zip(self._pair_start, self._pair_count, strict=True)
+                ]
+            ).reshape(-1, _NDOF),
+        )
 
     def __getstate__(self) -> dict:
-        # the grid (a few MB) and the scratch MjData are rebuilt on unpickling
+        # the grid (a few MB), the scratch MjData and the compiled arrays are rebuilt on
+        # unpickling
         state = self.__dict__.copy()
-        del state["_grid"], state["_data"]
+        del state["_grid"], state["_data"], state["_compiled"]
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -287,16 +321,12 @@ class ArmSphereModel(SelfPairs, CertifiedEdges):
 
     # ------------------------------------------------------------ validation
     def _check(self, qs, name: str = "qs") -> np.ndarray:
-        return as_configurations(qs, _NDOF, name)
-
-    def _beyond_limits(self, qs: np.ndarray) -> bool:
-        """Whether a row of ``qs`` leaves the joint limits (then every self pair is checked)."""
-        return bool(((qs < self.arm.lower) | (qs > self.arm.upper)).any())
+        return np.ascontiguousarray(as_configurations(qs, _NDOF, name), dtype=float)
 
     # ---------------------------------------------------------------- passes
     def _points(self, qs: np.ndarray) -> np.ndarray:
-        """World positions (3, N, S + G), coordinate-major, of every sphere centre and group
-        centre (columns ``_sphere_col`` and ``_group_col``)."""
+        """World positions (3, N, S), coordinate-major, of every sphere centre (column
+        ``_sphere_col[s]`` for sphere ``s``), in numpy (set-up and dense clearances)."""
         n = len(qs)
         transforms = self.chain.transforms(qs, bodies=self._nbody)
         rows = transforms.reshape(self.chain.nbody, 3 * n, 4)
@@ -305,127 +335,22 @@ class ArmSphereModel(SelfPairs, CertifiedEdges):
             np.matmul(rows[b], homogeneous, out=out[:, columns])
         return out.reshape(3, n, self._npoints)
 
-    def _sphere_env(self, points: np.ndarray, spheres: np.ndarray) -> tuple[np.ndarray, ...]:
-        """For sphere centres ``points`` (3, M) of spheres ``spheres`` (M,): the exact
-        distance to the obstacle nearest to its grid node (inf if the sphere may not meet
-        it), and the grid's lower bound on the distance to every other obstacle."""
-        grid = self._grid
-        node = grid.index(points)
-        nearest = grid.nearest.take(node)
-        radius = self.spheres.radius.take(spheres)
-        exact = self.obstacles.sdf(points, nearest)
-        exact -= radius
-        exact += self._allowed_flat.take(spheres * len(self.obstacles) + nearest)
-        others = grid.second.take(node) - radius
-        return exact, others
-
-    def _env_exact(self, points: np.ndarray, spheres: np.ndarray) -> np.ndarray:
-        """Exact distance (M,) of spheres (centres (3, M)) to their nearest allowed obstacle."""
-        count, m = len(self.obstacles), len(spheres)
-        every = np.tile(np.arange(count), m)  # (M * O,)
-        distances = self.obstacles.sdf(np.repeat(points, count, axis=1), every).reshape(m, count)
-        distances += self._allowed_inf.take(spheres, axis=0)
-        return distances.min(axis=1, initial=np.inf) - self.spheres.radius.take(spheres)
-
     def in_collision_batch(self, qs) -> np.ndarray:
         """Flags (N,) for configurations ``qs`` (N, 7): some sphere touches an obstacle it
         may collide with, or the two spheres of a self pair touch. Never False where MuJoCo
         finds a contact (the spheres cover the geoms)."""
         qs = self._check(qs)
-        if not len(qs):
-            return np.zeros(0, dtype=bool)
-        return self._collisions(qs)
-
-    def _collisions(self, qs: np.ndarray) -> np.ndarray:
-        n = len(qs)
-        points = self._points(qs)  # (3, N, P)
-        flat = points.reshape(3, -1)
-        npoints = points.shape[2]
-        hit = np.zeros(n, dtype=bool)
-        grid = self._grid
-        # environment: each geom's bounding sphere against the grid ...
-        centres = np.take(points, self._env_group_cols, axis=2)  # (3, N, G)
-        bound = grid.first.take(grid.index(centres))
-        rows, cols = np.nonzero(bound <= self._env_group_radius)
-        if len(rows):
-            # ... then its spheres against the grid ...
-            members = self._env_member_table.take(cols, axis=0)  # (M, K) sphere indices
-            index = (rows * npoints)[:, None] + self._sphere_col.take(members)
-            sphere_points = np.take(flat, index.ravel(), axis=1)
-            members = members.ravel()
-            node = grid.index(sphere_points)
-            radius = self.spheres.radius.take(members)
-            near = np.flatnonzero(grid.first.take(node) <= radius)
-            if len(near):
-                # ... and the spheres near something, exactly
-                node, radius, members = node.take(near), radius.take(near), members.take(near)
-                sphere_points = np.take(sphere_points, near, axis=1)
-                nearest = grid.nearest.take(node)
-                exact = self.obstacles.sdf(sphere_points, nearest)
-                exact += self._allowed_flat.take(members * len(self.obstacles) + nearest)
-                colliding = exact <= radius
-                unsure = np.flatnonzero((grid.second.take(node) <= radius) & ~colliding)
-                if len(unsure):
-                    colliding[unsure] = (
-                        self._env_exact(
-                            np.take(sphere_points, unsure, axis=1), members.take(unsure)
-                        )
-                        <= 0.0
-                    )
-                width = self._env_member_table.shape[1]
-                hit[rows.take(near.take(np.flatnonzero(colliding)) // width)] = True
-        # self pairs: bounding spheres of the two geoms, then their segments, then spheres
-        pairs = self._self_sets[self._beyond_limits(qs)]
-        if len(pairs.index):
-            delta = np.take(points, pairs.centre_cols[:, 0], axis=2)
-            delta -= np.take(points, pairs.centre_cols[:, 1], axis=2)
-            np.square(delta, out=delta)
-            gap2 = delta[0]
-            gap2 += delta[1]
-            gap2 += delta[2]
-            rows, cols = np.nonzero(gap2 <= pairs.threshold2)
-            if len(rows):
-                # each group's segment, grown by its radius, contains its members
-                ends = pairs.segment_cols.take(cols, axis=0)
-                base = rows * npoints
-                gap = segment_distance(
-                    np.take(flat, base + ends[:, 0, 0], axis=1),
-                    np.take(flat, base + ends[:, 0, 1], axis=1),
-                    np.take(flat, base + ends[:, 1, 0], axis=1),
-                    np.take(flat, base + ends[:, 1, 1], axis=1),
-                )
-                close = np.flatnonzero(gap <= pairs.segment_threshold.take(cols))
-                rows, cols = rows.take(close), cols.take(close)
-            if len(rows):
-                counts = pairs.count.take(cols)
-                pair = np.repeat(pairs.start.take(cols) - np.cumsum(counts) + counts, counts)
-                pair += np.arange(len(pair))
-                base = np.repeat(rows * npoints, counts)
-                delta = np.take(flat, base + self._pair_cols[:, 0].take(pair), axis=1)
-                delta -= np.take(flat, base + self._pair_cols[:, 1].take(pair), axis=1)
-                np.square(delta, out=delta)
-                gap2 = delta[0]
-                gap2 += delta[1]
-                gap2 += delta[2]
-                touching = gap2 <= self._pair_reach2.take(pair)
-                hit[base[touching] // npoints] = True
-        return hit
+        return compiled.in_collision_batch(qs, self._compiled, np.zeros(len(qs), dtype=bool))
 
     def first_collision(self, qs) -> int:
         """Index of the first configuration of ``qs`` (N, 7) in collision, or -1 if none
-        (as :meth:`FrankaArm.first_collision`: in order; checked in growing chunks)."""
-        qs = self._check(qs)
-        start, size = 0, 8
-        while start < len(qs):
-            hit = np.flatnonzero(self._collisions(qs[start : start + size]))
-            if len(hit):
-                return start + int(hit[0])
-            start, size = start + size, min(2 * size, 512)
-        return -1
+        (as :meth:`FrankaArm.first_collision`: in order, stopping at the first)."""
+        return int(compiled.first_collision(self._check(qs), self._compiled))
 
     def in_collision(self, q) -> bool:
         """Whether configuration ``q`` (7,) is in collision under the sphere model."""
-        return bool(self._collisions(as_configuration(q, _NDOF)[None])[0])
+        q = np.ascontiguousarray(as_configuration(q, _NDOF), dtype=float)
+        return compiled.first_collision(q[None], self._compiled) == 0
 
     # ------------------------------------------------------------ clearance
     def sphere_centres(self, qs) -> np.ndarray:

@@ -10,8 +10,8 @@ certify the interval.
 (a mixin): it holds the bounds along the chain that every motion bound rests on
 (``_hinges``, ``_reach``: the reach matrix ``R`` of :meth:`CertifiedEdges.motion_bound`,
 used by the model's set-up and self pairs too), and reads the model's ``reach``,
-``pair_reach``, spheres, pairs, grid and passes (``_points``, ``_sphere_env``,
-``_env_exact``, ``_beyond_limits``).
+``pair_reach`` and its compiled arrays (:mod:`labkit.geometry.compiled`, which runs the
+certificate).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labkit.geometry import compiled
 from labkit.geometry.chain import HINGE
 from labkit.validation import as_configuration
 
@@ -76,48 +77,6 @@ class CertifiedEdges:
             out[self.chain.joint_index[k]] = np.linalg.norm(perp) + sum(lengths[t + 1 :])
         return out
 
-    def _lower_bounds(self, qs: np.ndarray, tau_env: float, tau_pair: float) -> np.ndarray:
-        """Lower bounds (N, S + P): on each sphere's obstacle clearance (first S columns)
-        and on each self pair's distance (:attr:`pairs`), exact wherever the bound is
-        below ``tau_env`` / ``tau_pair`` (so a bound ≤ 0 is an exact collision)."""
-        n, ns = len(qs), len(self.spheres)
-        out = np.empty((n, ns + len(self.pairs)))
-        points = self._points(qs)  # (3, N, P)
-        active = self._env_spheres  # spheres that may meet an obstacle; the others: inf
-        centres = np.take(points, self._sphere_col.take(active), axis=2).reshape(3, -1)
-        ids = np.tile(active, n)
-        exact, others = self._sphere_env(centres, ids)
-        bound = np.minimum(exact, others)
-        unsure = np.flatnonzero((others < exact) & (others < tau_env))
-        if len(unsure):
-            bound[unsure] = self._env_exact(np.take(centres, unsure, axis=1), ids.take(unsure))
-        out[:, :ns] = np.inf
-        out[:, active] = bound.reshape(n, len(active))
-        # self pairs: the geoms' bounding spheres bound every member pair from below; pairs
-        # proven apart within the joint limits never collide there (inf)
-        pairs = self._self_sets[self._beyond_limits(qs)]
-        delta = np.take(points, pairs.centre_cols[:, 0], axis=2)
-        delta -= np.take(points, pairs.centre_cols[:, 1], axis=2)
-        np.square(delta, out=delta)
-        group_gap = np.sqrt(delta.sum(axis=0)) - pairs.threshold  # (N, GP)
-        padded = np.concatenate([group_gap, np.full((n, 1), np.inf)], axis=1)
-        out[:, ns:] = np.take(padded, pairs.pair_slot, axis=1)
-        rows, cols = np.nonzero(group_gap <= tau_pair)
-        if len(rows):
-            counts = pairs.count.take(cols)
-            pair = np.repeat(pairs.start.take(cols) - np.cumsum(counts) + counts, counts)
-            pair += np.arange(len(pair))
-            at = np.repeat(rows, counts)
-            flat = points.reshape(3, -1)
-            base = at * points.shape[2]
-            delta = np.take(flat, base + self._pair_cols[:, 0].take(pair), axis=1)
-            delta -= np.take(flat, base + self._pair_cols[:, 1].take(pair), axis=1)
-            np.square(delta, out=delta)
-            exact = np.sqrt(delta.sum(axis=0))
-            exact -= self._pair_radius.take(pair)
-            out.ravel()[at * out.shape[1] + ns + pair] = exact
-        return out
-
     # ------------------------------------------------------------ motion
     def motion_bound(self, dq) -> np.ndarray:
         """Upper bounds (S,) on how far each sphere centre travels along the straight
@@ -150,7 +109,7 @@ class CertifiedEdges:
         sphere model, certified (not only at samples).
 
         The segment is sampled at points no more than ``resolution`` radians apart
-        (max-norm) and the clearances of all samples are computed in one batch. Between
+        (max-norm), ends first and then halving the spacing, stopping at a collision. Between
         samples ``k`` and ``k+1`` every sphere centre travels at most ``b_i``
         (:meth:`motion_bound` of the interval), and its clearance ``c_i`` — a signed
         distance, 1-Lipschitz in the centre — changes by at most the distance travelled:
@@ -158,8 +117,8 @@ class CertifiedEdges:
         ``c_i(t) ≥ c_i(k+1) − (b_i − ℓ)`` with ``ℓ`` the path length up to ``t``; the
         larger of the two is smallest when they are equal, at ``(c_i(k) + c_i(k+1) − b_i)
         / 2``. So ``c_i(k) + c_i(k+1) > b_i`` for every sphere (and, for a self pair, the
-        two spheres' bounds added) certifies the interval. Intervals that fail are split,
-        one batch per pass, into ``m`` pieces with ``m`` from the worst ratio of bound to
+        two spheres' bounds added) certifies the interval. Intervals that fail are split
+        into ``m`` pieces with ``m`` from the worst ratio of bound to
         clearance (a bisection that skips the levels it would fail anyway), until every
         piece is certified, a sample collides (not free), or a piece would be shorter
         than ``min_step`` radians (not free: the spheres graze something, closer than
@@ -171,57 +130,11 @@ class CertifiedEdges:
             raise ValueError(f"resolution must be a positive number of radians, got {resolution!r}")
         if not (math.isfinite(min_step) and min_step > 0):
             raise ValueError(f"min_step must be a positive number of radians, got {min_step!r}")
-        delta = q_b - q_a
-        span = float(np.abs(delta).max())
-        steps = max(1, math.ceil(span / resolution))
-        ts = np.arange(steps + 1) / steps
-        # motion bounds per unit of t: spheres, then self pairs
-        rate = np.concatenate([self.reach @ np.abs(delta), self.pair_reach @ np.abs(delta)])
-        ns = len(self.spheres)
-        # a bound above half the motion of its interval certifies it: exact below that
-        env_tau = rate[:ns].max(initial=0.0) / 2
-        pair_tau = rate[ns:].max(initial=0.0) / 2
-        bounds = self._lower_bounds(q_a + ts[:, None] * delta, env_tau / steps, pair_tau / steps)
-        checked = len(ts)
-        if bounds.min() <= 0:
-            return EdgeCheck(False, checked)
-        lo = np.arange(steps)
-        hi = lo + 1
-        while True:
-            dt = ts[hi] - ts[lo]
-            need = dt[:, None] * rate  # (I, S + P) motion bounds of the intervals
-            have = bounds[lo] + bounds[hi]
-            bad = np.flatnonzero(~(have > need).all(axis=1))
-            if not len(bad):
-                return EdgeCheck(True, checked)
-            lo, hi, dt = lo[bad], hi[bad], dt[bad]
-            # Split each failing interval into m pieces, m from its worst shortfall: with
-            # the clearance about as large inside as at the ends, pieces of 1/m pass.
-            ratio = (need[bad] / np.maximum(have[bad], 1e-12)).max(axis=1)
-            pieces = np.clip(np.ceil(1.25 * ratio), 2, _MAX_PIECES).astype(int)
-            if (dt / pieces * span).min() < min_step:
-                return EdgeCheck(False, checked)
-            owner = np.repeat(np.arange(len(lo)), pieces - 1)
-            within = np.arange(len(owner)) - np.repeat(
-                np.cumsum(pieces - 1) - (pieces - 1), pieces - 1
-            )
-            fresh = ts[lo[owner]] + dt[owner] * (within + 1) / pieces[owner]
-            piece = float((dt / pieces).max())
-            new_bounds = self._lower_bounds(
-                q_a + fresh[:, None] * delta, env_tau * piece, pair_tau * piece
-            )
-            checked += len(fresh)
-            if new_bounds.min() <= 0:
-                return EdgeCheck(False, checked)
-            new = len(ts) + np.arange(len(fresh))
-            ts = np.concatenate([ts, fresh])
-            bounds = np.concatenate([bounds, new_bounds])
-            # the pieces of interval k run lo_k -> its new samples in order -> hi_k
-            first = np.cumsum(pieces - 1) - (pieces - 1)  # its first new sample
-            owner = np.repeat(np.arange(len(lo)), pieces)
-            w = np.arange(len(owner)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
-            last = len(fresh) - 1
-            inner_start = new[np.clip(first[owner] + w - 1, 0, last)]
-            inner_end = new[np.clip(first[owner] + w, 0, last)]
-            lo = np.where(w == 0, lo[owner], inner_start)
-            hi = np.where(w == pieces[owner] - 1, hi[owner], inner_end)
+        return EdgeCheck(*self._edge_free_unchecked(q_a, q_b, float(resolution), float(min_step)))
+
+    def _edge_free_unchecked(
+        self, q_a: np.ndarray, q_b: np.ndarray, resolution: float, min_step: float
+    ) -> tuple[bool, int]:
+        """:meth:`edge_free` for float vectors and arguments already checked."""
+        free, checked = compiled.edge_free(q_a, q_b, self._compiled, resolution, min_step)
+        return bool(free), int(checked)

@@ -92,40 +92,6 @@ class Obstacles:
             rounding=np.array(rounding).reshape(n),
         )
 
-    def __post_init__(self):
-        # Coordinate-major copies for the hot loops: centres (3, O), half-sizes (3, O),
-        # and the rotation Rᵀ of the obstacles that need one (a sphere does not).
-        rotated = ~np.all(np.isclose(self.rot, np.eye(3), rtol=0, atol=1e-15), axis=(1, 2))
-        rotated &= np.any(self.half > 0, axis=1)
-        object.__setattr__(self, "_pos_t", np.ascontiguousarray(self.pos.T))
-        object.__setattr__(self, "_half_t", np.ascontiguousarray(self.half.T))
-        object.__setattr__(self, "_rotated", rotated)
-        object.__setattr__(self, "_rot_t", np.ascontiguousarray(self.rot.transpose(0, 2, 1)))
-
-    def sdf(self, points: np.ndarray, index: np.ndarray) -> np.ndarray:
-        """Signed distance function (M,) of obstacle ``index[m]`` at ``points[:, m]``, for
-        coordinate-major ``points`` (3, M)."""
-        local = points - np.take(self._pos_t, index, axis=1)
-        turn = np.flatnonzero(self._rotated.take(index))
-        if len(turn):
-            local[:, turn] = np.einsum(
-                "mij,jm->im", self._rot_t[index.take(turn)], np.take(local, turn, axis=1)
-            )
-        np.abs(local, out=local)
-        local -= np.take(self._half_t, index, axis=1)
-        inside = np.maximum(local[0], local[1])
-        np.maximum(inside, local[2], out=inside)
-        np.minimum(inside, 0.0, out=inside)
-        np.maximum(local, 0.0, out=local)
-        np.square(local, out=local)
-        outside = local[0]
-        outside += local[1]
-        outside += local[2]
-        np.sqrt(outside, out=outside)
-        outside += inside
-        outside -= self.rounding.take(index)
-        return outside
-
     def distances(self, points: np.ndarray) -> np.ndarray:
         """Signed distance functions (..., O) of every obstacle at ``points`` (..., 3)."""
         local = np.einsum("...j,ojk->...ok", points, self.rot) - np.einsum(
@@ -166,17 +132,6 @@ class _Grid:
         # the smallest integer type that holds an obstacle index: less memory to look up
         self.nearest = nearest.ravel().astype(np.min_scalar_type(max(len(obstacles) - 1, 0)))
         self.lower, self.upper = lower, lower + self.step * (counts - 1)
-
-    def index(self, points: np.ndarray) -> np.ndarray:
-        """Flat indices (...) of the nodes nearest to coordinate-major ``points`` (3, ...)."""
-        shape = (3,) + (1,) * (points.ndim - 1)
-        scaled = points * self.scale
-        scaled += self.shift.reshape(shape)
-        cells = scaled.astype(np.intp)
-        flat = cells[2]
-        flat += cells[0] * self.strides[0]
-        flat += cells[1] * self.strides[1]
-        return flat
 
 
 def _round_down(values: np.ndarray) -> np.ndarray:

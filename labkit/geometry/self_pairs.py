@@ -1,13 +1,13 @@
 """The self pairs of the sphere model: which sphere pairs stand for the geom pairs MuJoCo
 checks, and which of them no configuration can bring together.
 
-Self pairs go, in a pass, from the geoms' bounding spheres to their axes (a segment
-distance, the capsule grown by the covering radius contains the spheres) to the sphere
-pairs. Geom pairs that no configuration can bring together are dropped at set-up: by a
+Self pairs go, in a pass (:mod:`labkit.geometry.compiled`), from the geoms' bounding
+spheres to their axes (a segment distance, the capsule grown by the covering radius contains
+the spheres) to the sphere pairs. Geom pairs that no configuration can bring together are dropped at set-up: by a
 lower bound along the chain (:meth:`SelfPairs._static_gap`) at any configuration, and by a
 Lipschitz proof over the joint limits for pairs that depend on at most two joints
 (:meth:`SelfPairs._apart_within_limits`; a batch with a row beyond the limits checks them
-all, :class:`_SelfSet` holds both sets).
+all).
 
 :class:`SelfPairs` is a part of :class:`~labkit.geometry.arm_model.ArmSphereModel`
 (a mixin): it reads the model's chain, spheres, groups and point columns
@@ -18,8 +18,6 @@ arrays of the self passes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from labkit.geometry.contacts import collides_with
@@ -29,42 +27,6 @@ __all__ = ["SelfPairs"]
 _NDOF = 7
 #: geom pairs proven apart within the joint limits, per robot (see _apart_within_limits)
 _APART: dict[bytes, np.ndarray] = {}
-
-
-@dataclass(frozen=True, eq=False)
-class _SelfSet:
-    """The geom pairs one self pass checks (all of them, or those not proven apart within
-    the joint limits): point columns, thresholds and the member sphere pairs."""
-
-    index: np.ndarray  # into the model's geom pairs
-    centre_cols: np.ndarray  # (GP, 2) columns of the two groups' centres
-    threshold: np.ndarray  # (GP,) sum of the bounding radii
-    threshold2: np.ndarray
-    segment_cols: np.ndarray  # (GP, 2 groups, 2 ends)
-    segment_threshold: np.ndarray  # (GP,)
-    start: np.ndarray  # (GP,) first member in ArmSphereModel.pairs
-    count: np.ndarray  # (GP,) members
-    pair_slot: np.ndarray  # (P,) index into this set of each model pair, -1 if not in it
-
-    @classmethod
-    def of(cls, model, index: np.ndarray) -> _SelfSet:
-        pairs = model._group_pairs[index]
-        threshold = model._group_radius[pairs].sum(axis=1)
-        slot = np.full(len(model.pairs), -1)
-        for position, k in enumerate(index):
-            start = model._pair_start[k]
-            slot[start : start + model._pair_count[k]] = position
-        return cls(
-            index=index,
-            centre_cols=model._group_col[pairs].reshape(-1, 2),
-            threshold=threshold,
-            threshold2=threshold**2,
-            segment_cols=model._segment_col[pairs].reshape(-1, 2, 2),
-            segment_threshold=model._segment_radius[pairs].sum(axis=1),
-            start=model._pair_start[index],
-            count=model._pair_count[index],
-            pair_slot=slot,
-        )
 
 
 class SelfPairs:
@@ -123,7 +85,6 @@ class SelfPairs:
         self._pair_count = np.diff(offsets).astype(int)
         self._pair_cols = self._sphere_col[self.pairs]
         self._pair_radius = spheres.radius[self.pairs].sum(axis=1)
-        self._pair_reach2 = self._pair_radius**2
         # geom pairs that no configuration within the joint limits brings together
         key = b"".join(
             np.ascontiguousarray(a).tobytes()
@@ -144,10 +105,6 @@ class SelfPairs:
             ).reshape(len(group_pairs))
         self._apart = _APART[key]
         self.pair_active = ~np.repeat(self._apart, self._pair_count)
-        self._self_sets = {
-            True: _SelfSet.of(self, np.arange(len(group_pairs))),
-            False: _SelfSet.of(self, np.flatnonzero(~self._apart)),
-        }
 
     def _apart_within_limits(self, k: int) -> bool:
         """Whether geom pair ``k`` is proven apart at every configuration within the joint

@@ -59,9 +59,10 @@ def site_folders() -> list[str]:
 
 
 def _copy_sources(source: Path, target: Path) -> None:
-    shutil.copytree(
-        source, target, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"), symlinks=False
-    )
+    # __pycache__ comes along for numba's cache of labkit's compiled passes (*.nbi, *.nbc:
+    # valid in the copy, whose sources keep their times), so the worker loads them in a
+    # second instead of compiling them for ten; Python's own *.pyc stay behind
+    shutil.copytree(source, target, ignore=shutil.ignore_patterns("*.pyc"), symlinks=False)
 
 
 @dataclass

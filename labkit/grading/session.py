@@ -103,6 +103,11 @@ class Session:
         if self.worker is not None:
             self.worker.close()
         if self.staging is None:
+            # compiled here first (or loaded from numba's cache), so the copy the worker gets
+            # holds the cache and the worker never compiles
+            from labkit.geometry.compiled import warm_up
+
+            warm_up()
             self.staging = Staging.create(self.root, self.folder)
         displays = {p.stem: self.display(p.stem) for p in self.staging.submission.glob("*.py")}
         self.worker = WorkerProcess(self.staging, displays, self.memory)

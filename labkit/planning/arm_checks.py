@@ -1,5 +1,5 @@
 """The arm's collision checks for planning: the sphere model of its scene (shared by every arm
-with the same geometry), certified segments with MuJoCo rejecting first, and MuJoCo's
+with the same geometry), its certified segments, and MuJoCo's
 penetration test for the path checker (see :meth:`PlanningProblem.from_arm
 <labkit.planning.problem.PlanningProblem.from_arm>`)."""
 
@@ -65,14 +65,9 @@ def sphere_model(arm: FrankaArm) -> ArmSphereModel:
 
 
 class SphereChecker:
-    """The checks of an arm problem under its sphere model (see ``PlanningProblem.from_arm``).
-
-    MuJoCo answers first where it can: a configuration in contact for MuJoCo is in
-    collision for the spheres too (they cover the geoms), so MuJoCo's test at the
-    segment's sample points (about 12 µs each, stopping at the first contact) rejects
-    most bad segments before the sphere model (a few hundred µs per call in numpy)
-    certifies the rest. The answers are the sphere model's either way; only their cost
-    changes (RRT-Connect on the notebook queries: 1.5–2× faster than spheres alone).
+    """The checks of an arm problem under its sphere model (see ``PlanningProblem.from_arm``):
+    configurations and certified segments, in the model's compiled passes (about 1.5 µs a
+    configuration in a batch, 5 µs for one; MuJoCo's own test costs about 5-12 µs).
 
     Pickles as the arm alone: the model is looked up again (:func:`sphere_model`) on the
     other side, so a problem sent to the student worker costs kilobytes, not megabytes.
@@ -92,29 +87,15 @@ class SphereChecker:
         return self._model
 
     def collisions(self, qs: np.ndarray) -> np.ndarray:
-        flags = self.arm.in_collision_batch(qs)
-        if not flags.all():
-            flags[~flags] = self.model.in_collision_batch(qs[~flags])
-        return flags
+        return self.model.in_collision_batch(qs)
 
     def first_collision(self, qs: np.ndarray) -> int:
-        hit = self.arm._first_collision_unchecked(qs)  # qs: validated float rows
-        candidates = qs if hit < 0 else qs[:hit]
-        if len(candidates):
-            sphere_hit = self.model.first_collision(candidates)
-            if sphere_hit >= 0:
-                return sphere_hit
-        return hit
+        return self.model.first_collision(qs)
 
-    def edge(self, points: np.ndarray) -> tuple[bool, int]:
-        """Whether the segment from ``points[0]`` to ``points[1]`` is free: MuJoCo at its
-        sample ``points`` (ends first), then the sphere model's certificate."""
-        hit = self.arm._first_collision_unchecked(points)
-        if hit >= 0:
-            return False, hit + 1
+    def edge(self, q_a: np.ndarray, q_b: np.ndarray) -> tuple[bool, int]:
+        """Whether the segment ``q_a → q_b`` (validated by the problem) is certified free."""
         # resolution is Euclidean in the problem, max-norm in the model: the same or finer
-        check = self.model.edge_free(points[0], points[1], resolution=self.resolution)
-        return check.free, len(points) + check.checked
+        return self.model._edge_free_unchecked(q_a, q_b, self.resolution, 1e-4)
 
     def reason(self, q: np.ndarray) -> str:
         """Why the spheres reject ``q``: the obstacles they touch, and ``link–link`` for self

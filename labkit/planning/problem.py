@@ -86,10 +86,10 @@ class PlanningProblem:
     :meth:`FrankaArm.first_collision`); without it, ``collision_batch`` is
     called on growing chunks of the batch.
 
-    ``edge_check`` (optional) decides a whole segment from its sample points
-    (those :meth:`edge_valid` would check, ends first) and returns ``(free,
-    configurations checked)``; when given, :meth:`edge_valid` asks it instead
-    of checking the points alone — for a test that certifies every
+    ``edge_check`` (optional) decides a whole segment ``(q_a, q_b)`` (validated
+    float vectors within the bounds) and returns ``(free, configurations
+    checked)``; when given, :meth:`edge_valid` asks it instead of checking
+    sample points — for a test that certifies every
     configuration along the segment, not only the sampled ones (the arm's, see
     :meth:`from_arm`). ``collision_reason`` (optional) says why a configuration
     collides where the arm's MuJoCo contacts do not.
@@ -109,7 +109,7 @@ class PlanningProblem:
         *,
         exact_collision_batch: Callable[[np.ndarray], np.ndarray] | None = None,
         first_collision: Callable[[np.ndarray], int] | None = None,
-        edge_check: Callable[[np.ndarray], tuple[bool, int]] | None = None,
+        edge_check: Callable[[np.ndarray, np.ndarray], tuple[bool, int]] | None = None,
         collision_reason: Callable[[np.ndarray], str] | None = None,
         margin: float = 0.0,
         name: str = "problem",
@@ -362,24 +362,24 @@ class PlanningProblem:
         The ends are tested against the bounds (the box is convex, so then the
         whole segment is inside); then the points are checked for collisions,
         ends first and then coarse to fine, stopping at the first collision
-        (only checked points count).
+        (only checked points count), or ``edge_check`` decides the segment.
         """
         q_a, q_b = self.check_q(q_a, "q_a"), self.check_q(q_b, "q_b")
         self.edge_checks += 1
         lower, upper = self.lower, self.upper
-        if not ((q_a >= lower).all() and (q_a <= upper).all()):
+        if not ((q_a >= lower) & (q_a <= upper)).all():
             self.checks += 1
             return False
-        if not ((q_b >= lower).all() and (q_b <= upper).all()):
+        if not ((q_b >= lower) & (q_b <= upper)).all():
             self.checks += 2  # q_a first, as in the order below
             return False
+        if self._edge_check is not None:
+            free, checked = self._edge_check(q_a, q_b)
+            self.checks += int(checked)
+            return bool(free)
         delta = q_b - q_a
         steps = max(1, math.ceil(math.sqrt(float(delta @ delta)) / self.resolution))
         points = q_a + bisection_fractions(steps)[:, None] * delta
-        if self._edge_check is not None:
-            free, checked = self._edge_check(points)
-            self.checks += int(checked)
-            return bool(free)
         hit, checked = self._first_collision(points)
         self.checks += checked
         return hit < 0
