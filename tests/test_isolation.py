@@ -222,6 +222,12 @@ def session(tmp_path):
         "    return Liar()\n"
         "def numbers():\n"
         "    return (i for i in range(3))\n"
+        "def compiled_passes():\n"
+        "    from labkit.geometry import compiled\n"
+        "    compiled.warm_up()\n"
+        "    kernels = (compiled.in_collision_batch, compiled.first_collision, compiled.edge_free)\n"
+        "    return [(sum(k.stats.cache_hits.values()), sum(k.stats.cache_misses.values()))\n"
+        "            for k in kernels]\n"
         "class Counter:\n"
         "    def __init__(self, start):\n"
         "        self.count = start\n"
@@ -254,6 +260,12 @@ def test_the_worker_cannot_reach_the_grader_or_the_solutions(session):
         for m in list(sys.modules.values())
     )
     assert probe.LIMIT == 3
+
+
+def test_the_worker_loads_the_compiled_passes_from_the_staged_cache(session):
+    # the session compiled (or loaded) them before staging, and the copy kept numba's cache:
+    # a miss would mean ~14 s of compilation inside a student's timed call
+    assert session.module("probe").compiled_passes() == [(1, 0)] * 3
 
 
 def test_values_come_back_plain(session):
