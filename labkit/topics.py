@@ -84,6 +84,18 @@ TOPICS: tuple[Topic, ...] = (
         ),
         benchmarks=("benchmarks/reactive.py",),
     ),
+    Topic(
+        "trajopt",
+        "03_trajectory_optimisation",
+        library=(
+            "labkit.trajopt",
+            "labkit.trajopt.polynomial",
+            "labkit.trajopt.cartesian",
+            "labkit.trajopt.planar",
+            "labkit.viz.trajectories",
+        ),
+        benchmarks=("benchmarks/trajopt.py",),
+    ),
 )
 
 

@@ -1,6 +1,6 @@
 # labkit: instructor-only
 # (benchmarks/ is not part of the student bundle)
-"""Smoke tests of benchmarks/planning.py and benchmarks/trajopt_geometry.py: they run and print
+"""Smoke tests of benchmarks/planning.py, trajopt_geometry.py and trajopt.py: they run and print
 their tables (no timing assertions).
 
 OMPL is in the ``bench`` extra, not ``dev``, so where it is missing (CI) the test is skipped.
@@ -52,3 +52,16 @@ def test_trajopt_geometry_benchmark_runs() -> None:
     assert result.returncode == 0, result.stdout + result.stderr
     assert "casadi clearance, mapped" in result.stdout, result.stdout
     assert "numpy clearance" in result.stdout, result.stdout
+
+
+def test_trajopt_benchmark_runs() -> None:
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "trajopt.py"), "--repeats", "1"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "time per target labkit/dm_control" in result.stdout, result.stdout
+    assert "time labkit (Opti)/nlpsol (SX)" in result.stdout, result.stdout

@@ -19,7 +19,7 @@ LAYERS = (
     ("base", ("labkit.validation", "labkit.submission", "labkit.returns", "labkit.topics")),
     ("robots", ("labkit.robots",)),
     ("geometry", ("labkit.geometry",)),
-    ("topics", ("labkit.world2d", "labkit.planning", "labkit.reactive")),
+    ("topics", ("labkit.world2d", "labkit.planning", "labkit.reactive", "labkit.trajopt")),
     ("viewing", ("labkit.viz",)),
     ("package", ("labkit",)),  # labkit/__init__.py: the public names (the worker loads them)
     ("grading", ("labkit.grading",)),

@@ -1,0 +1,49 @@
+"""Trajectory planning and optimisation (notebook 03).
+
+- :mod:`~labkit.trajopt.polynomial` — :class:`Polynomial` and
+  :class:`PiecewisePolynomial`: joint-space polynomials evaluated exactly (position,
+  velocity, acceleration, jerk);
+- :mod:`~labkit.trajopt.cartesian` — straight lines of the hand: targets, the 6-D pose
+  error, manipulability, and :class:`CartesianLine` (what following a line gave);
+- :mod:`~labkit.trajopt.planar` — the worked 2-D example: :class:`PlanarProblem`, a path of
+  points around :class:`Disc` obstacles, its cost, guesses and constraint violations;
+- :mod:`~labkit.trajopt.problem` — the Franka's :class:`TrajectoryProblem` (start, a
+  :class:`GoalRegion` of hand poses, knots, duration, velocity, torque and torque-rate
+  limits) and the discrete trajectory model the optimisers and the grader share;
+- :mod:`~labkit.trajopt.verify` — :func:`verify_trajectory`, the grader's re-check (torques
+  by ``mj_inverse``, collisions with MuJoCo between the knots), and
+  :func:`trajectory_report` (peak torque, length, jerk, clearance);
+- :mod:`~labkit.trajopt.dynamics` — :class:`SymbolicDynamics`, the arm's inverse dynamics in
+  CasADi, equal to ``mj_inverse`` (for torque constraints in IPOPT).
+"""
+
+from labkit.trajopt.cartesian import CartesianLine, line_targets, manipulability, pose_error
+from labkit.trajopt.dynamics import SymbolicDynamics
+from labkit.trajopt.planar import Disc, PlanarProblem
+from labkit.trajopt.polynomial import PiecewisePolynomial, Polynomial
+from labkit.trajopt.problem import (
+    GoalRegion,
+    TrajectoryProblem,
+    finite_differences,
+    interval_velocities,
+)
+from labkit.trajopt.verify import TrajectoryReport, trajectory_report, verify_trajectory
+
+__all__ = [
+    "CartesianLine",
+    "Disc",
+    "GoalRegion",
+    "PiecewisePolynomial",
+    "PlanarProblem",
+    "Polynomial",
+    "SymbolicDynamics",
+    "TrajectoryProblem",
+    "TrajectoryReport",
+    "finite_differences",
+    "interval_velocities",
+    "line_targets",
+    "manipulability",
+    "pose_error",
+    "trajectory_report",
+    "verify_trajectory",
+]

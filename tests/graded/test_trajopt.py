@@ -1,0 +1,472 @@
+"""Graded tests of the trajectory topic: polynomials, time scaling, Cartesian lines, the 2-D
+optimisation.
+
+The grader evaluates every returned polynomial itself (its own powers of t, not the
+library's evaluation), re-checks Cartesian configurations with MuJoCo's forward kinematics,
+and solves the 2-D problem with its own IPOPT formulation (``nlpsol`` on a flat vector) from
+the same initial guess. A test of a function that needs another exercise (the via points
+need ``cubic_coefficients``) checks that one first, so a wrong helper is named as the cause.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import labkit
+from labkit.grading.checks import fmt, prerequisite, returned_array
+from labkit.trajopt import CartesianLine, Disc, PiecewisePolynomial, PlanarProblem
+
+# Time limits are about 10x what the reference needs in the student worker (under 0.3 s per
+# test on 2 shared cores), at least 10 s.
+
+
+@pytest.fixture
+def trajopt():
+    """The implementation being graded (``LABKIT_SUBMISSION``)."""
+    return labkit.exercise("trajopt")
+
+
+def _powers(coefficients: np.ndarray, t: float, order: int) -> np.ndarray:
+    """The grader's own ``order``-th derivative of ``Σ_i a_i t^i`` at ``t`` (dof,)."""
+    out = np.zeros(coefficients.shape[1])
+    for i in range(order, len(coefficients)):
+        factor = np.prod(np.arange(i - order + 1, i + 1)) if order else 1.0
+        out += factor * coefficients[i] * t ** (i - order)
+    return out
+
+
+_NAMES = ("position", "velocity", "acceleration")
+
+
+def _check_conditions(coefficients, conditions, duration, function, hints) -> None:
+    """Each (time, order, expected) condition holds to 1e-8 (relative to the data's scale)."""
+    for label, t, order, expected in conditions:
+        got = _powers(coefficients, t, order)
+        error = np.abs(got - expected)
+        scale = 1.0 + np.abs(expected)
+        worst = int(np.argmax(error / scale))
+        assert error[worst] <= 1e-8 * scale[worst] * max(1.0, duration**3), (
+            f"{function}: the {_NAMES[order]} at t = {t:g} s ({label}) is "
+            f"{got[worst]:.6g} on joint {worst}, the condition asks {expected[worst]:.6g}: "
+            f"{hints[order]}"
+        )
+
+
+def _data(seed: int, dof: int) -> dict:
+    rng = np.random.default_rng(seed)
+    return {k: rng.uniform(-2, 2, dof) for k in ("q0", "qf", "v0", "vf", "a0", "af")}
+
+
+_CUBIC_HINTS = (
+    "a cubic has four coefficients for four conditions; the position conditions fix the "
+    "polynomial's value, so check a0 and the t = T equation",
+    "check a1 = v0 and the velocity equation at t = T (the derivative of t^i is i t^(i-1))",
+    "",
+)
+_QUINTIC_HINTS = (
+    "check the position equations (a0 = q0, and q(T) = Σ a_i T^i)",
+    "check the velocity equations (a1 = v0, and q̇(T) = Σ i a_i T^(i-1))",
+    "check the acceleration equations: q̈(0) = 2 a2, so a2 = a0 / 2, and q̈(T) = Σ i(i-1) a_i "
+    "T^(i-2)",
+)
+
+
+def _check_cubic(trajopt, seed: int, dof: int, duration: float) -> None:
+    d = _data(seed, dof)
+    a = trajopt.cubic_coefficients(d["q0"], d["qf"], d["v0"], d["vf"], duration)
+    a = returned_array(a, "cubic_coefficients", (4, dof))
+    _check_conditions(
+        a,
+        [
+            ("start", 0.0, 0, d["q0"]),
+            ("start", 0.0, 1, d["v0"]),
+            ("end", duration, 0, d["qf"]),
+            ("end", duration, 1, d["vf"]),
+        ],
+        duration,
+        "cubic_coefficients",
+        _CUBIC_HINTS,
+    )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_cubic_coefficients(trajopt):
+    """cubic_coefficients meets position and velocity at both ends"""
+    _check_cubic(trajopt, 0, 7, 2.0)
+    _check_cubic(trajopt, 1, 1, 0.5)
+
+
+def _check_quintic(trajopt, seed: int, dof: int, duration: float) -> None:
+    d = _data(seed, dof)
+    args = (d["q0"], d["qf"], d["v0"], d["vf"], d["a0"], d["af"], duration)
+    a = returned_array(trajopt.quintic_coefficients(*args), "quintic_coefficients", (6, dof))
+    _check_conditions(
+        a,
+        [
+            ("start", 0.0, 0, d["q0"]),
+            ("start", 0.0, 1, d["v0"]),
+            ("start", 0.0, 2, d["a0"]),
+            ("end", duration, 0, d["qf"]),
+            ("end", duration, 1, d["vf"]),
+            ("end", duration, 2, d["af"]),
+        ],
+        duration,
+        "quintic_coefficients",
+        _QUINTIC_HINTS,
+    )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_quintic_coefficients(trajopt):
+    """quintic_coefficients meets position, velocity and acceleration at both ends"""
+    _check_quintic(trajopt, 2, 7, 1.5)
+    _check_quintic(trajopt, 3, 1, 3.0)
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(10)
+def test_quintic_rest_to_rest_is_symmetric(trajopt):
+    """a rest-to-rest quintic and the other durations"""
+    _check_quintic(trajopt, 4, 3, 0.25)
+    q0, qf, duration = np.array([0.3, -1.0]), np.array([1.1, 0.5]), 2.0
+    zero = np.zeros(2)
+    a = returned_array(
+        trajopt.quintic_coefficients(q0, qf, zero, zero, zero, zero, duration),
+        "quintic_coefficients",
+        (6, 2),
+    )
+    # the rest-to-rest profile is q0 + (qf - q0)(10 s^3 - 15 s^4 + 6 s^5), s = t / T
+    for s in (0.2, 0.5, 0.9):
+        expected = q0 + (qf - q0) * (10 * s**3 - 15 * s**4 + 6 * s**5)
+        got = _powers(a, s * duration, 0)
+        assert np.allclose(got, expected, atol=1e-9), (
+            f"quintic_coefficients: at rest at both ends the profile at t = {s * duration:g} s "
+            f"must be {fmt(expected)}, got {fmt(got)}"
+        )
+
+
+# ------------------------------------------------------------ via points
+def _heuristic(points: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """The grader's own via-point velocities (Craig's heuristic), joint by joint."""
+    out = np.zeros_like(points)
+    for k in range(1, len(points) - 1):
+        before = (points[k] - points[k - 1]) / (times[k] - times[k - 1])
+        after = (points[k + 1] - points[k]) / (times[k + 1] - times[k])
+        for j in range(points.shape[1]):
+            if before[j] * after[j] > 0 or before[j] == after[j] == 0:
+                out[k, j] = 0.5 * (before[j] + after[j])
+    return out
+
+
+def _check_via(trajopt, points: np.ndarray, times: np.ndarray) -> None:
+    with prerequisite("cubic_coefficients", "test_cubic_coefficients"):
+        _check_cubic(trajopt, 5, points.shape[1], 1.0)
+    result = trajopt.via_point_trajectory(points, times)
+    assert isinstance(result, PiecewisePolynomial), (
+        "via_point_trajectory must return a labkit.trajopt.PiecewisePolynomial (one Polynomial "
+        f"per segment), got {type(result).__name__}"
+    )
+    assert len(result.segments) == len(points) - 1, (
+        f"{len(points)} via points make {len(points) - 1} segments, got {len(result.segments)}"
+    )
+    durations = np.array([s.duration for s in result.segments])
+    assert np.allclose(durations, np.diff(times)), (
+        f"segment durations {fmt(durations)} must be the gaps between the times {fmt(times)}"
+    )
+    expected_v = _heuristic(points, times)
+    for k, segment in enumerate(result.segments):
+        a = returned_array(segment.coefficients, f"segment {k}'s coefficients", (None, None))
+        for end, t, target, velocity in (
+            ("start", 0.0, points[k], expected_v[k]),
+            ("end", segment.duration, points[k + 1], expected_v[k + 1]),
+        ):
+            q = _powers(a, t, 0)
+            assert np.allclose(q, target, atol=1e-8), (
+                f"segment {k} must {'start' if end == 'start' else 'end'} at via point "
+                f"{k if end == 'start' else k + 1} = {fmt(target)}, it is at {fmt(q)}"
+            )
+            v = _powers(a, t, 1)
+            if not np.allclose(v, velocity, atol=1e-8):
+                j = int(np.argmax(np.abs(v - velocity)))
+                where = k if end == "start" else k + 1
+                rest = where in (0, len(points) - 1)
+                raise AssertionError(
+                    f"the velocity at via point {where} (segment {k}'s {end}) is {v[j]:.4g} on "
+                    f"joint {j}, expected {velocity[j]:.4g}: "
+                    + (
+                        "the trajectory starts and ends at rest"
+                        if rest
+                        else "use the average of the neighbouring slopes where they have the "
+                        "same sign and 0 where the joint turns round (and the same value on "
+                        "both segments, so the velocity is continuous)"
+                    )
+                )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_via_point_trajectory(trajopt):
+    """via_point_trajectory passes every via point with the heuristic's velocities"""
+    points = np.array([[0.0, 1.0], [0.5, 0.2], [1.5, 0.4], [1.0, 1.2], [0.2, 1.0]])
+    _check_via(trajopt, points, np.array([0.0, 1.0, 2.0, 3.5, 4.0]))
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(10)
+def test_via_point_trajectory_seven_joints(trajopt):
+    """via points for seven joints and uneven times"""
+    points = np.random.default_rng(6).uniform(-1, 1, (6, 7))
+    _check_via(trajopt, points, np.array([0.0, 0.4, 1.0, 1.3, 2.2, 3.0]))
+
+
+# ------------------------------------------------------------ time scaling
+def _profile_peaks(profile: str, distance: np.ndarray, duration: float) -> tuple[np.ndarray, ...]:
+    """Peak |q̇| and |q̈| of the grader's own rest-to-rest profile, sampled densely."""
+    s = np.linspace(0.0, 1.0, 20001)
+    if profile == "cubic":  # 3 s^2 - 2 s^3
+        ds, dds = 6 * s - 6 * s**2, 6 - 12 * s
+    else:  # 10 s^3 - 15 s^4 + 6 s^5
+        ds, dds = 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3
+    return (
+        distance * np.abs(ds).max() / duration,
+        distance * np.abs(dds).max() / duration**2,
+    )
+
+
+def _check_duration(trajopt, q0, qf, v_max, a_max, profile: str) -> None:
+    got = trajopt.minimum_duration(q0, qf, v_max, a_max, profile)
+    duration = float(returned_array(got, "minimum_duration", ()))
+    assert duration > 0, f"minimum_duration returned {duration:g} s; a duration is positive"
+    distance = np.abs(np.asarray(qf) - np.asarray(q0))
+    v, a = _profile_peaks(profile, distance, duration)
+    # sampled peaks lie within 1e-8 of the true ones; the reference's margin is 1e-15
+    over = np.flatnonzero((v > v_max * (1 + 1e-6)) | (a > a_max * (1 + 1e-6)))
+    assert not len(over), (
+        f"minimum_duration({profile!r}) returned {duration:.4g} s, but then joint {over[0]} "
+        f"peaks at |q̇| = {v[over[0]]:.4g} (limit {v_max[over[0]]:g}) and |q̈| = "
+        f"{a[over[0]]:.4g} (limit {a_max[over[0]]:g}): find where the {profile} profile's "
+        "velocity and acceleration peak and how they scale with T"
+    )
+    v, a = _profile_peaks(profile, distance, 0.99 * duration)
+    assert np.any(v > v_max) or np.any(a > a_max), (
+        f"minimum_duration({profile!r}) returned {duration:.4g} s, but 1 % less still keeps "
+        "every joint within its limits: the duration is longer than it needs to be (every "
+        "joint's limits give a lower bound on T; the answer is the largest of them)"
+    )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_minimum_duration(trajopt):
+    """minimum_duration gives the shortest quintic and cubic within the limits"""
+    arm_v = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
+    q0 = np.zeros(7)
+    # velocity-bound: far and gentle limits on acceleration; acceleration-bound: short moves
+    _check_duration(trajopt, q0, np.full(7, 2.0), arm_v, np.full(7, 15.0), "quintic")
+    _check_duration(trajopt, q0, np.linspace(0.05, 0.3, 7), arm_v, np.full(7, 1.0), "quintic")
+    _check_duration(trajopt, q0, np.linspace(-2.0, 1.0, 7), arm_v, np.full(7, 5.0), "cubic")
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(10)
+def test_minimum_duration_rejects_unknown_profiles(trajopt):
+    """minimum_duration refuses an unknown profile and names the valid ones"""
+    try:
+        trajopt.minimum_duration(np.zeros(2), np.ones(2), np.ones(2), np.ones(2), "trapezoid")
+    except ValueError as error:
+        text = str(error)
+        assert "cubic" in text and "quintic" in text, (
+            f"the ValueError for an unknown profile must list the valid ones, got {text!r}"
+        )
+        return
+    raise AssertionError("minimum_duration(..., 'trapezoid') must raise ValueError")
+
+
+# ------------------------------------------------------------ Cartesian lines
+@functools.cache
+def _arm():
+    return labkit.load_arm("table")
+
+
+def _rotation_error(r: np.ndarray, target: np.ndarray) -> float:
+    """The angle (rad) between two rotations."""
+    cos = (np.trace(r.T @ target) - 1) / 2
+    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _check_line(trajopt, q_start, x_goal, steps: int, must_finish: bool) -> CartesianLine:
+    arm = _arm()
+    tolerance = 1e-3
+    line = trajopt.cartesian_line(arm, q_start, x_goal, steps, tolerance)
+    assert isinstance(line, CartesianLine), (
+        f"cartesian_line must return a labkit.trajopt.CartesianLine, got {type(line).__name__}"
+    )
+    x0, r0 = arm.fk(q_start)
+    targets = x0 + np.linspace(0, 1, steps + 1)[:, None] * (np.asarray(x_goal) - x0)
+    assert line.targets.shape == targets.shape and np.allclose(line.targets, targets, atol=1e-9), (
+        f"the line's targets must be the {steps + 1} evenly spaced points from the hand at "
+        f"q_start {fmt(x0)} to x_goal {fmt(x_goal)}"
+    )
+    qs = line.configurations
+    assert len(qs) and np.allclose(qs[0], q_start, atol=0.05), (
+        "the first configuration must be (close to) q_start: the line starts where the hand is"
+    )
+    for k, q in enumerate(qs):
+        if not arm.within_limits(q):
+            raise AssertionError(f"configuration {k} {fmt(q, 3)} is outside the joint limits")
+        x, r = arm.fk(q)
+        # the 6-D error's norm is at most the tolerance: position and angle each below it
+        gap, turn = float(np.linalg.norm(x - targets[k])), _rotation_error(r, r0)
+        assert gap <= 1.5 * tolerance and turn <= 1.5 * tolerance, (
+            f"configuration {k} puts the hand {gap * 1e3:.2f} mm from target {k} and turns it "
+            f"{np.degrees(turn):.2f}° from the start's orientation (tolerance {tolerance}): "
+            "iterate the damped least-squares step until the whole 6-D pose error is small"
+        )
+    if len(qs) > 1:
+        jumps = np.abs(np.diff(qs, axis=0)).max(axis=1)
+        # the reference's largest joint change between neighbours: 0.03 rad here (50 steps)
+        assert jumps.max() <= 0.3, (
+            f"between targets {int(np.argmax(jumps))} and {int(np.argmax(jumps)) + 1} a joint "
+            f"moves {jumps.max():.2f} rad: warm-start each inverse kinematics from the previous "
+            "solution so that neighbouring configurations stay close"
+        )
+    if must_finish:
+        assert line.complete and len(qs) == steps + 1, (
+            f"this line is reachable, but cartesian_line stopped after {len(qs)} of {steps + 1} "
+            f"targets ({line.reason!r}): check the step and the number of iterations"
+        )
+    return line
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(10)
+def test_cartesian_line_follows_the_line(trajopt):
+    """cartesian_line keeps the hand on a reachable line at a fixed orientation"""
+    arm = _arm()
+    _check_line(trajopt, arm.home, arm.fk(arm.home)[0] + [0.15, 0.2, -0.25], 50, True)
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_cartesian_line_reports_what_it_cannot_reach(trajopt):
+    """cartesian_line stops with a reason where the line leaves the workspace"""
+    arm = _arm()
+    x_goal = arm.fk(arm.home)[0] + [0.9, 0.0, 0.0]  # 1.2 m out: beyond the arm's reach
+    line = _check_line(trajopt, arm.home, x_goal, 50, False)
+    assert not line.complete, (
+        f"the line to {fmt(x_goal)} leaves the workspace (the hand reaches about 0.85 m from the "
+        "shoulder), yet cartesian_line says it is complete"
+    )
+    # the reference reaches 21 of 51 targets; the hand can follow at least the first 0.25 m
+    assert len(line.configurations) >= 12, (
+        f"cartesian_line stopped after {len(line.configurations)} targets, but the first 0.25 m "
+        "of this line are reachable: stop at the first target the steps cannot reach, not before"
+    )
+
+
+@pytest.mark.points(2)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(10)
+def test_cartesian_line_other_lines(trajopt):
+    """cartesian_line on other lines, one downwards and one across"""
+    arm = _arm()
+    q = np.array([0.4, 0.2, -0.3, -2.0, 0.1, 2.2, 0.6])
+    _check_line(trajopt, q, arm.fk(q)[0] + [-0.1, -0.3, -0.15], 40, True)
+    _check_line(trajopt, arm.home, arm.fk(arm.home)[0] + [0.0, 0.0, -0.9], 30, False)
+
+
+# ------------------------------------------------------------ 2-D optimisation
+def _reference_planar(problem: PlanarProblem, initial: np.ndarray) -> np.ndarray:
+    """The grader's own IPOPT solution: nlpsol on the flat vector of points."""
+    n = problem.knots
+    x = ca.SX.sym("x", 2 * (n + 1))
+    points = ca.reshape(x, 2, n + 1).T  # row n is P_n
+    steps = points[1:, :] - points[:-1, :]
+    g, lower, upper = (
+        [points[0, :].T - problem.start, points[n, :].T - problem.goal],
+        [0] * 4,
+        [0] * 4,
+    )
+    for disc in problem.discs:
+        for k in range(n + 1):
+            g.append(ca.sumsqr(points[k, :].T - ca.DM(disc.centre)))
+            lower.append((disc.radius + problem.safety) ** 2)
+            upper.append(ca.inf)
+    if problem.max_step is not None:
+        for k in range(n):
+            g.append(ca.sumsqr(steps[k, :]))
+            lower.append(0)
+            upper.append(problem.max_step**2)
+    solver = ca.nlpsol(
+        "reference",
+        "ipopt",
+        {"x": x, "f": ca.sumsqr(steps), "g": ca.vertcat(*g)},
+        {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-10}},
+    )
+    solution = solver(x0=np.asarray(initial).reshape(-1), lbg=lower, ubg=upper)
+    return np.array(solution["x"]).reshape(n + 1, 2)
+
+
+def _check_planar(trajopt, problem: PlanarProblem, initial: np.ndarray, label: str) -> None:
+    result = trajopt.optimise_planar_path(problem, initial.copy())
+    points = returned_array(result, "optimise_planar_path", (problem.knots + 1, 2))
+    broken = problem.violations(points, tolerance=1e-6)
+    assert not broken, (
+        f"optimise_planar_path ({label}) returned a path that breaks constraints: "
+        + "; ".join(broken[:3])
+        + (f"; and {len(broken) - 3} more" if len(broken) > 3 else "")
+        + " — every point must keep r + δ from every disc, and the ends are fixed"
+    )
+    reference = _reference_planar(problem, initial)
+    cost, best = problem.cost(points), problem.cost(reference)
+    # the reference matches the grader's own solution to 1e-7 of the cost; a path around the
+    # other side of the offset disc costs 24 % less or 32 % more (measured), so 1 % tells
+    # the two local optima apart
+    if cost > 1.01 * best:
+        raise AssertionError(
+            f"optimise_planar_path ({label}) returned a path of cost {cost:.4f} where IPOPT "
+            f"from the same initial guess reaches {best:.4f}: minimise the sum of squared steps "
+            "Σ‖P_n − P_{n−1}‖² and let the solver converge"
+        )
+    if cost < 0.99 * best:
+        raise AssertionError(
+            f"optimise_planar_path ({label}) returned a path of cost {cost:.4f}, a different "
+            f"local optimum from the one IPOPT reaches from the initial guess it was given "
+            f"({best:.4f}): the problem is not convex, so where the solver starts decides which "
+            "side of a disc the path takes — set the initial value of the points to the guess"
+        )
+
+
+def _offset_problem(**kwargs) -> PlanarProblem:
+    return PlanarProblem(
+        np.array([-2.0, 0.0]), np.array([2.0, 0.0]), (Disc((0.0, 0.3), 1.0),), **kwargs
+    )
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(10)
+def test_planar_path_around_a_disc(trajopt):
+    """optimise_planar_path finds the local optimum on the side of its initial guess"""
+    problem = _offset_problem(safety=0.1, knots=20)
+    _check_planar(trajopt, problem, problem.detour_guess(+1), "guess on the left")
+    _check_planar(trajopt, problem, problem.detour_guess(-1), "guess on the right")
+
+
+@pytest.mark.points(2)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(20)
+def test_planar_path_more_constraints(trajopt):
+    """optimise_planar_path with several discs, a larger safety distance and a step bound"""
+    discs = (Disc((-0.6, 0.2), 0.5), Disc((0.7, -0.3), 0.6), Disc((0.2, 1.1), 0.3))
+    problem = PlanarProblem(
+        np.array([-2.0, -0.5]), np.array([2.0, 0.6]), discs, safety=0.2, knots=30, max_step=0.2
+    )
+    _check_planar(trajopt, problem, problem.detour_guess(-1), "three discs, step bound")
