@@ -97,6 +97,7 @@ from labkit.validation import as_configurations
 
 __all__ = [
     "SymbolicArm",
+    "mapped_function",
     "FUNCTIONS",
     "ClearanceRows",
     "box_sdf",
@@ -371,17 +372,7 @@ class SymbolicArm:
     def mapped(self, name: str, count: int, parallelization: str = "serial") -> ca.Function:
         """Function ``name`` over ``count`` knots in one call: input (7, count), each output
         its per-knot outputs side by side (a (K, 1) output becomes (K, count)). Cached."""
-        function = self.function(name)
-        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
-            raise ValueError(f"count must be a positive number of knots, got {count!r}")
-        if parallelization not in ("serial", "openmp", "thread"):
-            raise ValueError(
-                f"parallelization must be 'serial', 'openmp' or 'thread', got {parallelization!r}"
-            )
-        key = (name, int(count), parallelization)
-        if key not in self._cache:
-            self._cache[key] = function.map(int(count), parallelization)
-        return self._cache[key]
+        return mapped_function(self._cache, name, self.function(name), count, parallelization)
 
     def trajectory(self, name: str, knots):
         """Function ``name`` applied to every column of ``knots`` (7, T), a CasADi
@@ -456,6 +447,23 @@ class SymbolicArm:
             return f"{sphere(int(s))} – {self.obstacles.names[int(o)]}"
         s, t = self.rows.self_pairs[row - k]
         return f"{sphere(int(s))} – {sphere(int(t))}"
+
+
+def mapped_function(
+    cache: dict, name: str, function: ca.Function, count: int, parallelization: str = "serial"
+) -> ca.Function:
+    """``function`` (named ``name``) mapped over ``count`` knots (``Function.map``), kept in
+    ``cache`` by name, count and ``parallelization`` ("serial", "openmp" or "thread")."""
+    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
+        raise ValueError(f"count must be a positive number of knots, got {count!r}")
+    if parallelization not in ("serial", "openmp", "thread"):
+        raise ValueError(
+            f"parallelization must be 'serial', 'openmp' or 'thread', got {parallelization!r}"
+        )
+    key = (name, int(count), parallelization)
+    if key not in cache:
+        cache[key] = function.map(int(count), parallelization)
+    return cache[key]
 
 
 def _readonly(array: np.ndarray, dtype=int) -> np.ndarray:

@@ -88,6 +88,7 @@ import mujoco
 import numpy as np
 
 from labkit.geometry.chain import HINGE, SLIDE, KinematicChain
+from labkit.geometry.symbolic import mapped_function
 from labkit.robots.arm import FrankaArm
 from labkit.validation import as_configuration, as_configurations
 
@@ -424,17 +425,7 @@ class SymbolicDynamics:
         """Function ``name`` over ``count`` knots in one call: inputs (7, count), each
         output its per-knot outputs side by side ((7, 1) becomes (7, count), (7, 7)
         becomes (7, 7·count)). Cached."""
-        function = self.function(name)
-        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
-            raise ValueError(f"count must be a positive number of knots, got {count!r}")
-        if parallelization not in ("serial", "openmp", "thread"):
-            raise ValueError(
-                f"parallelization must be 'serial', 'openmp' or 'thread', got {parallelization!r}"
-            )
-        key = (name, int(count), parallelization)
-        if key not in self._cache:
-            self._cache[key] = function.map(int(count), parallelization)
-        return self._cache[key]
+        return mapped_function(self._cache, name, self.function(name), count, parallelization)
 
     def trajectory_torques(self, positions, dt, rest: bool = True):
         """Torques at the knots of ``positions`` (7, T), knots ``dt`` apart, with central

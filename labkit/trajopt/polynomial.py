@@ -26,8 +26,35 @@ def _times(t) -> tuple[np.ndarray, bool]:
     return np.atleast_1d(array), array.ndim == 0
 
 
+class _Profile:
+    """What a trajectory in time offers once it has ``derivative(times, order)`` and
+    ``duration``: position, velocity, acceleration, jerk and samples."""
+
+    duration: float
+
+    def derivative(self, times, order: int = 0) -> np.ndarray:
+        raise NotImplementedError
+
+    def position(self, times) -> np.ndarray:
+        return self.derivative(times, 0)
+
+    def velocity(self, times) -> np.ndarray:
+        return self.derivative(times, 1)
+
+    def acceleration(self, times) -> np.ndarray:
+        return self.derivative(times, 2)
+
+    def jerk(self, times) -> np.ndarray:
+        return self.derivative(times, 3)
+
+    def sample(self, count: int = 101) -> tuple[np.ndarray, np.ndarray]:
+        """``count`` evenly spaced times from 0 to the duration, and the positions there."""
+        times = np.linspace(0.0, self.duration, int(count))
+        return times, self.position(times)
+
+
 @dataclass(frozen=True, eq=False)
-class Polynomial:
+class Polynomial(_Profile):
     """One segment ``q(t) = Σ_i coefficients[i] t^i`` on ``0 ≤ t ≤ duration``.
 
     ``coefficients`` (order + 1, dof), lowest power first. Evaluation outside
@@ -83,26 +110,9 @@ class Polynomial:
             values = np.zeros((len(t), self.dof))
         return values[0] if scalar else values
 
-    def position(self, times) -> np.ndarray:
-        return self.derivative(times, 0)
-
-    def velocity(self, times) -> np.ndarray:
-        return self.derivative(times, 1)
-
-    def acceleration(self, times) -> np.ndarray:
-        return self.derivative(times, 2)
-
-    def jerk(self, times) -> np.ndarray:
-        return self.derivative(times, 3)
-
-    def sample(self, count: int = 101) -> tuple[np.ndarray, np.ndarray]:
-        """``count`` evenly spaced times from 0 to the duration, and the positions there."""
-        times = np.linspace(0.0, self.duration, int(count))
-        return times, self.position(times)
-
 
 @dataclass(frozen=True, eq=False)
-class PiecewisePolynomial:
+class PiecewisePolynomial(_Profile):
     """Segments played one after the other: segment ``k`` runs from ``start_times[k]`` to
     ``start_times[k] + segments[k].duration``. ``times`` of the via points are
     :attr:`knot_times`."""
@@ -144,19 +154,6 @@ class PiecewisePolynomial:
             local = np.clip(t[rows] - knots[k], 0.0, self.segments[k].duration)
             out[rows] = self.segments[k].derivative(local, order)
         return out[0] if scalar else out
-
-    def position(self, times) -> np.ndarray:
-        return self.derivative(times, 0)
-
-    def velocity(self, times) -> np.ndarray:
-        return self.derivative(times, 1)
-
-    def acceleration(self, times) -> np.ndarray:
-        return self.derivative(times, 2)
-
-    def sample(self, count: int = 201) -> tuple[np.ndarray, np.ndarray]:
-        times = np.linspace(0.0, self.duration, int(count))
-        return times, self.position(times)
 
 
 def _polynomial_from_plain(coefficients, duration) -> Polynomial:
