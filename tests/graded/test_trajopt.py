@@ -328,7 +328,9 @@ def _check_line(trajopt, q_start, x_goal, steps: int, must_finish: bool) -> Cart
         assert gap <= 1.5 * tolerance and turn <= 1.5 * tolerance, (
             f"configuration {k} puts the hand {gap * 1e3:.2f} mm from target {k} and turns it "
             f"{np.degrees(turn):.2f}° from the start's orientation (tolerance {tolerance}): "
-            "iterate the damped least-squares step until the whole 6-D pose error is small"
+            "iterate the damped least-squares step until the whole 6-D pose error is small, and "
+            "where the steps cannot get there, stop (complete=False, with a reason) instead of "
+            "keeping a configuration off the line"
         )
     if len(qs) > 1:
         jumps = np.abs(np.diff(qs, axis=0)).max(axis=1)
