@@ -268,6 +268,25 @@ def test_the_worker_loads_the_compiled_passes_from_the_staged_cache(session):
     assert session.module("probe").compiled_passes() == [(1, 0)] * 3
 
 
+def test_a_worker_of_another_user_loads_the_compiled_passes_too(session, monkeypatch):
+    # as root with LABKIT_WORKER_USER, the worker runs as that user: its copy of labkit is
+    # the grader's, read-only, but numba loads a cache only from a folder it could write to
+    # (24 s of compilation in the first timed call without the staged __pycache__ folders
+    # handed over). Where no other user can run this Python (CI: it lives under /root),
+    # there is nothing to check.
+    from labkit.grading import sandbox
+
+    monkeypatch.setenv("LABKIT_WORKER_USER", "nobody")
+    sandbox.worker_user.cache_clear()
+    try:
+        if sandbox.worker_user() is None:
+            pytest.skip("no other user can run this Python here")
+        session.close()
+        assert session.module("probe").compiled_passes() == [(1, 0)] * 3
+    finally:
+        sandbox.worker_user.cache_clear()
+
+
 def test_values_come_back_plain(session):
     probe = session.module("probe")
     array = np.arange(6, dtype=np.int32).reshape(2, 3)

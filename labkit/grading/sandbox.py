@@ -92,6 +92,10 @@ class Staging:
             for path in [base, *base.rglob("*")]:
                 os.chmod(path, 0o755 if path.is_dir() else 0o644)
             os.chown(home, *user)
+            # numba loads a cache only from a folder it could write to: the worker's own
+            # __pycache__ folders (the cached files in them stay the grader's, read-only)
+            for cache in lib.rglob("__pycache__"):
+                os.chown(cache, *user)
         return cls(base, lib, submission, home)
 
     def remove(self) -> None:
@@ -109,8 +113,10 @@ def worker_user() -> tuple[int, int] | None:
         import pwd
 
         entry = pwd.getpwnam(name)
+        # the worker's own path: with -S the site folders are not on it unless passed
+        probe = f"import sys; sys.path[:0] = {site_folders()!r}; import numpy"
         subprocess.run(
-            [sys.executable, "-I", "-S", "-c", "import numpy"],
+            [sys.executable, "-I", "-S", "-c", probe],
             user=entry.pw_uid,
             group=entry.pw_gid,
             extra_groups=[],
