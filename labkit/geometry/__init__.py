@@ -15,7 +15,8 @@
 - :mod:`~labkit.geometry.arm_model` — :class:`ArmSphereModel`: batch collision checks,
   clearances, motion bounds and certified edges for a scene;
 - :mod:`~labkit.geometry.compiled` — the model's checks and certificate compiled with
-  numba (cached next to the file after the first compilation);
+  numba (cached next to the file after the first compilation), reading the model's arrays
+  as one :class:`~labkit.geometry.sphere_arrays.SphereArrays`;
 - :mod:`~labkit.geometry.symbolic` — :class:`SymbolicArm`: the same spheres in CasADi
   (symbolic kinematics, exact distances, trajectories mapped in one call) for trajectory
   optimisation, with its distances in :mod:`~labkit.geometry.symbolic_distance`. Loaded

@@ -46,11 +46,11 @@ import numpy as np
 
 from labkit.geometry import compiled
 from labkit.geometry.chain import FIXED, HINGE, KinematicChain
-from labkit.geometry.compiled import SphereArrays
 from labkit.geometry.contacts import collides_with
 from labkit.geometry.edges import CertifiedEdges, EdgeCheck
 from labkit.geometry.obstacles import Obstacles, _Grid, configurations_near_obstacles
 from labkit.geometry.self_pairs import SelfPairs
+from labkit.geometry.sphere_arrays import SphereArrays
 from labkit.geometry.spheres import DEFAULT_SLACK, Spheres
 from labkit.validation import as_configuration, as_configurations
 

@@ -4,8 +4,8 @@ These loops are what :class:`~labkit.geometry.arm_model.ArmSphereModel` runs for
 :meth:`~labkit.geometry.arm_model.ArmSphereModel.in_collision_batch`,
 :meth:`~labkit.geometry.arm_model.ArmSphereModel.first_collision` and
 :meth:`~labkit.geometry.arm_model.ArmSphereModel.edge_free`. They read the model's arrays
-as one :class:`SphereArrays` (built by the model, never by hand) and compute, per
-configuration, the same quantities the model's docstrings state:
+as one :class:`~labkit.geometry.sphere_arrays.SphereArrays` (built by the model, never by
+hand) and compute, per configuration, the same quantities the model's docstrings state:
 
 - forward kinematics along the chain (the composition of
   :class:`~labkit.geometry.chain.KinematicChain`), then the world centres of the spheres;
@@ -21,11 +21,11 @@ interval, intervals that fail split into pieces.
 
 Why compiled: one configuration is ~100 small array operations (9 bodies, 64 spheres, a
 few dozen pairs); numpy pays ~1 µs of overhead per call, so a single configuration cost
-~150 µs and a batch of 256 ~1 ms. The same loops compiled run at about 1 µs per
-configuration whatever the batch (measured in ``benchmarks/collision.py``). They are
-compiled once per machine and cached next to this file (``cache=True``); :func:`warm_up`
-runs each on a tiny model so that the first real call does not pay the compilation (about
-10 s on a cold cache, a fraction of a second from the cache).
+~150 µs and a batch of 256 ~1 ms. The same loops compiled run at about 1.5 µs per
+configuration whatever the batch (``benchmarks/collision.py``). They are compiled once per
+machine and cached next to this file (``cache=True``); :func:`warm_up` runs each on a tiny
+model so that the first real call does not pay the compilation (14 s on a cold cache,
+about a second from the cache).
 """
 
 from __future__ import annotations
@@ -34,139 +34,13 @@ import math
 
 import numba
 import numpy as np
-from numba.core import types
-from numba.experimental import structref
 
-__all__ = ["SphereArrays", "edge_free", "first_collision", "in_collision_batch", "warm_up"]
+from labkit.geometry.sphere_arrays import SphereArrays, tiny_arrays
+
+__all__ = ["edge_free", "first_collision", "in_collision_batch", "warm_up"]
 
 #: the most pieces a failing edge interval is split into at once
 MAX_PIECES = 64
-
-
-#: the arrays of a :class:`SphereArrays`, in order
-FIELDS = (
-    "offsets",
-    "post",
-    "has_post",
-    "parent",
-    "joint",
-    "ref",
-    "lower",
-    "upper",
-    "sphere_body",
-    "sphere_centre",
-    "sphere_radius",
-    "env_spheres",
-    "grid_scale",
-    "grid_shift",
-    "grid_shape",
-    "grid_strides",
-    "grid_first",
-    "grid_second",
-    "grid_nearest",
-    "obs_pos",
-    "obs_rot_t",
-    "obs_half",
-    "obs_round",
-    "allowed_inf",
-    "group_centre",
-    "group_body",
-    "group_segment",
-    "group_segment_radius",
-    "gp_groups",
-    "gp_threshold",
-    "gp_start",
-    "gp_count",
-    "gp_apart",
-    "pairs",
-    "pair_radius",
-    "reach",
-    "gp_reach",
-)
-
-
-@structref.register
-class _SphereArraysType(types.StructRef):
-    def preprocess_fields(self, fields):
-        return tuple((name, types.unliteral(kind)) for name, kind in fields)
-
-
-class SphereArrays(structref.StructRefProxy):
-    """The arrays of one sphere model that the compiled passes read (C-contiguous, fixed dtypes:
-    :meth:`make` coerces them, so that every model shares one compiled version).
-
-    Chain (B bodies, parents first): ``offsets`` (B, 3, 4) the pose ``[R | p]`` of each body
-    in its parent at zero joint angle (the root's in the world), ``post`` (B, 3, 4) a pose
-    applied after the hinge where ``has_post``, ``parent`` (B,), ``joint`` (B,) the hinge
-    coordinate (-1: none), ``ref`` (7,) the joint angle of zero rotation, ``lower``,
-    ``upper`` (7,) the joint limits. Spheres (S): ``sphere_body``, ``sphere_centre`` (in the
-    body), ``sphere_radius``, ``env_spheres`` (those that may meet an obstacle). Grid:
-    ``grid_scale``, ``grid_shift`` (3,), ``grid_shape``, ``grid_strides`` (3,),
-    ``grid_first``, ``grid_second`` (lower bounds), ``grid_nearest``. Obstacles (O, rounded
-    boxes): ``obs_pos``, ``obs_rot_t`` (Rᵀ), ``obs_half``, ``obs_round``, ``allowed_inf``
-    (S, O: 0 where the sphere may meet the obstacle, else inf). Self pairs: the geoms'
-    bounding spheres ``group_centre``, ``group_body``, and segments with a radius that
-    contain their spheres ``group_segment`` (G, 2, 3), ``group_segment_radius``; per geom pair ``gp_groups`` (GP, 2),
-    ``gp_threshold`` (the two radii added), its sphere pairs ``gp_start``, ``gp_count``,
-    ``gp_apart`` (proven apart within the joint limits); per sphere pair ``pairs`` (P, 2),
-    ``pair_radius``. Motion bounds: ``reach`` (S, 7) per sphere, ``gp_reach`` (GP, 7) per
-    geom pair (the largest of its sphere pairs', joint by joint).
-    """
-
-    @classmethod
-    def make(cls, **arrays) -> SphereArrays:
-        """The arrays coerced to their dtypes and shapes (see the class): writeable C-ordered
-        copies, so that every model has the same numba type (one compiled version, and a
-        call costs one type check, not one per array)."""
-        out = {}
-        for name in FIELDS:
-            if name != "grid_scale":
-                out[name] = np.array(arrays[name], dtype=_DTYPES.get(name, np.float64), order="C")
-        for name, columns in _COLUMNS.items():
-            out[name] = out[name].reshape(-1, *columns)
-        out["grid_scale"] = float(arrays["grid_scale"])
-        return cls(*(out[name] for name in FIELDS))
-
-
-structref.define_proxy(SphereArrays, _SphereArraysType, list(FIELDS))
-
-
-_INTS = (
-    "parent",
-    "joint",
-    "sphere_body",
-    "env_spheres",
-    "grid_shape",
-    "grid_strides",
-    "group_body",
-    "gp_groups",
-    "gp_start",
-    "gp_count",
-    "pairs",
-)
-_DTYPES = {name: np.int64 for name in _INTS}
-_DTYPES.update(
-    has_post=np.bool_,
-    gp_apart=np.bool_,
-    grid_first=np.float32,
-    grid_second=np.float32,
-    grid_nearest=np.int32,
-)
-#: trailing shapes of the 2-D and 3-D arrays (so that empty ones keep their rank)
-_COLUMNS = {
-    "offsets": (3, 4),
-    "post": (3, 4),
-    "sphere_centre": (3,),
-    "obs_pos": (3,),
-    "obs_rot_t": (3, 3),
-    "obs_half": (3,),
-    "group_centre": (3,),
-    "group_segment": (2, 3),
-    "gp_groups": (2,),
-    "pairs": (2,),
-    "reach": (7,),
-    "gp_reach": (7,),
-}
 
 
 # ------------------------------------------------------------------ kinematics
@@ -515,55 +389,10 @@ def edge_free(q_a, q_b, a, resolution, min_step):
 
 
 # ------------------------------------------------------------------ warm-up
-def _tiny() -> SphereArrays:
-    """A one-body, one-sphere, one-obstacle model: every pass runs on it in microseconds."""
-    offsets = np.zeros((1, 3, 4))
-    offsets[0, :, :3] = np.eye(3)
-    return SphereArrays.make(
-        offsets=offsets,
-        post=offsets.copy(),
-        has_post=[False],
-        parent=[-1],
-        joint=[0],
-        ref=np.zeros(7),
-        lower=-np.ones(7),
-        upper=np.ones(7),
-        sphere_body=[0],
-        sphere_centre=[[0.5, 0.0, 0.0]],
-        sphere_radius=[0.1],
-        env_spheres=[0],
-        grid_scale=1.0,
-        grid_shift=np.full(3, 1.5),
-        grid_shape=[3, 3, 3],
-        grid_strides=[9, 3, 1],
-        grid_first=np.zeros(27),
-        grid_second=np.zeros(27),
-        grid_nearest=np.zeros(27),
-        obs_pos=[[0.0, 0.0, 2.0]],
-        obs_rot_t=np.eye(3)[None],
-        obs_half=[[0.1, 0.1, 0.1]],
-        obs_round=[0.0],
-        allowed_inf=[[0.0]],
-        group_centre=np.zeros((0, 3)),
-        group_body=np.zeros(0),
-        group_segment=np.zeros((0, 2, 3)),
-        group_segment_radius=np.zeros(0),
-        gp_groups=np.zeros((0, 2)),
-        gp_threshold=np.zeros(0),
-        gp_start=np.zeros(0),
-        gp_count=np.zeros(0),
-        gp_apart=np.zeros(0),
-        pairs=np.zeros((0, 2)),
-        pair_radius=np.zeros(0),
-        reach=np.full((1, 7), 0.5),
-        gp_reach=np.zeros((0, 7)),
-    )
-
-
 def warm_up() -> None:
     """Run every pass once on a tiny model: compiles them, or loads them from numba's cache
     (``cache=True``: next to this file), before a timed call needs them."""
-    a = _tiny()
+    a = tiny_arrays()
     qs = np.zeros((2, 7))
     in_collision_batch(qs, a, np.zeros(2, dtype=np.bool_))
     first_collision(qs, a)
