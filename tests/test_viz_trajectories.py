@@ -17,7 +17,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
 import labkit  # noqa: E402
-from labkit.trajopt import Disc, PlanarProblem, Polynomial  # noqa: E402
+from labkit.trajopt import Disc, PlanarProblem, Polynomial, offset_disc_problem  # noqa: E402
 from labkit.trajopt.cartesian import manipulability  # noqa: E402
 from labkit.viz import trajectories as tr  # noqa: E402
 from solutions import trajopt as reference  # noqa: E402
@@ -185,7 +185,7 @@ def test_cartesian_line_figure_marks_where_the_line_stopped():
 
 
 def _offset(**kwargs) -> PlanarProblem:
-    return tr.offset_disc_problem(**kwargs)
+    return offset_disc_problem(**kwargs)
 
 
 def test_planar_figure_draws_discs_guesses_paths_and_ends():
@@ -255,7 +255,7 @@ def test_solve_planar_keeps_what_the_solver_could_not_solve():
 
 def test_planar_setting_and_the_explorer_unattended():
     figure = tr.plot_planar_setting(
-        tr.offset_disc_problem, reference.optimise_planar_path, 0.8, 0.2, 12, -1, figure=Figure()
+        offset_disc_problem, reference.optimise_planar_path, 0.8, 0.2, 12, -1, figure=Figure()
     )
     ax = figure.axes[0]
     assert ax.get_title() == "1 disc, δ = 0.2, N = 12"
@@ -270,16 +270,16 @@ def test_planar_setting_and_the_explorer_unattended():
         return reference.optimise_planar_path(problem, initial)
 
     try:
-        tr.planar_explorer(tr.offset_disc_problem, solve, knots=(3, 30, 7))
+        tr.planar_explorer(offset_disc_problem, solve, knots=(3, 30, 7))
         assert calls == [(7, 0.1, 1.0)]  # once, with the start values
         assert len(set(plt.get_fignums()) - before) == 1
     finally:
         for number in set(plt.get_fignums()) - before:
             plt.close(number)
     with pytest.raises(ValueError, match="minimum <= start <= maximum"):
-        tr.planar_explorer(tr.offset_disc_problem, solve, radius=(0.3, 1.5, 2.0))
+        tr.planar_explorer(offset_disc_problem, solve, radius=(0.3, 1.5, 2.0))
     with pytest.raises(ValueError, match=r"side must be \+1 \(left\) or -1"):
-        tr.planar_explorer(tr.offset_disc_problem, solve, side=0)
+        tr.planar_explorer(offset_disc_problem, solve, side=0)
 
 
 def test_the_explorer_under_a_live_front_end_redraws_on_its_controls(monkeypatch):
@@ -300,7 +300,7 @@ def test_the_explorer_under_a_live_front_end_redraws_on_its_controls(monkeypatch
         return reference.optimise_planar_path(problem, initial)
 
     try:
-        tr.planar_explorer(tr.offset_disc_problem, solve)
+        tr.planar_explorer(offset_disc_problem, solve)
         assert [type(controls[k]).__name__ for k in ("radius", "safety", "knots", "side")] == [
             "FloatSlider",
             "FloatSlider",

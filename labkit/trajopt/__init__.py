@@ -19,7 +19,7 @@
 
 from labkit.trajopt.cartesian import CartesianLine, line_targets, manipulability, pose_error
 from labkit.trajopt.dynamics import SymbolicDynamics
-from labkit.trajopt.planar import Disc, PlanarProblem
+from labkit.trajopt.planar import Disc, PlanarProblem, offset_disc_problem
 from labkit.trajopt.polynomial import PiecewisePolynomial, Polynomial
 from labkit.trajopt.problem import (
     GoalRegion,
@@ -43,6 +43,7 @@ __all__ = [
     "interval_velocities",
     "line_targets",
     "manipulability",
+    "offset_disc_problem",
     "pose_error",
     "trajectory_report",
     "verify_trajectory",

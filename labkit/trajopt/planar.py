@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Disc", "PlanarProblem"]
+__all__ = ["Disc", "PlanarProblem", "offset_disc_problem"]
 
 
 @dataclass(frozen=True)
@@ -161,3 +161,18 @@ class PlanarProblem:
                     f"max_step = {self.max_step:g}"
                 )
         return found
+
+
+def offset_disc_problem(
+    radius: float = 1.0, safety: float = 0.1, knots: int = 20, offset: float = 0.3
+) -> PlanarProblem:
+    """The notebook's worked example: from (−2, 0) to (2, 0) around one disc of ``radius``
+    centred ``offset`` above the straight line, so the way below is the shorter one."""
+    return PlanarProblem(
+        np.array([-2.0, 0.0]),
+        np.array([2.0, 0.0]),
+        (Disc((0.0, offset), radius),),
+        safety=safety,
+        knots=int(knots),
+        name="offset disc",
+    )

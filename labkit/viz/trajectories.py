@@ -33,7 +33,7 @@ from matplotlib.patches import Circle
 from numpy.polynomial import polynomial as P
 from scipy.spatial.transform import Rotation
 
-from labkit.trajopt import CartesianLine, Disc, PiecewisePolynomial, PlanarProblem, Polynomial
+from labkit.trajopt import CartesianLine, PiecewisePolynomial, PlanarProblem, Polynomial
 from labkit.trajopt.cartesian import manipulability
 from labkit.viz.widgets import live_frontend
 
@@ -41,7 +41,6 @@ __all__ = [
     "LimitRatios",
     "PlanarSolutions",
     "limit_ratios",
-    "offset_disc_problem",
     "planar_explorer",
     "plot_cartesian_line",
     "plot_planar",
@@ -500,21 +499,6 @@ def solve_planar(
             continue
         paths[label] = _path(problem, points, f"solve's result from the guess {label!r}")
     return PlanarSolutions(problem, paths, failures)
-
-
-def offset_disc_problem(
-    radius: float = 1.0, safety: float = 0.1, knots: int = 20, offset: float = 0.3
-) -> PlanarProblem:
-    """The notebook's worked example: from (−2, 0) to (2, 0) around one disc of ``radius``
-    centred ``offset`` above the straight line, so the way below is the shorter one."""
-    return PlanarProblem(
-        np.array([-2.0, 0.0]),
-        np.array([2.0, 0.0]),
-        (Disc((0.0, offset), radius),),
-        safety=safety,
-        knots=int(knots),
-        name="offset disc",
-    )
 
 
 def plot_planar_setting(
