@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-__all__ = ["as_configuration", "as_configurations"]
+__all__ = ["as_configuration", "as_configurations", "format_q"]
 
 
 def as_configuration(value, dof: int, name: str = "q") -> np.ndarray:
@@ -39,3 +39,8 @@ def as_configurations(values, dof: int, name: str = "qs") -> np.ndarray:
     if not np.isfinite(array).all():
         raise ValueError(f"{name} must be finite")
     return array
+
+
+def format_q(q) -> str:
+    """A configuration (or any short vector), short, for messages."""
+    return np.array2string(np.asarray(q, dtype=float), precision=3, separator=", ")

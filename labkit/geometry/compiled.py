@@ -35,7 +35,7 @@ import math
 import numba
 import numpy as np
 
-from labkit.geometry.sphere_arrays import SphereArrays, tiny_arrays
+from labkit.geometry.sphere_arrays import tiny_arrays
 
 __all__ = ["edge_free", "first_collision", "in_collision_batch", "warm_up"]
 
@@ -146,10 +146,11 @@ def _nearest_allowed(x, y, z, a, s):
 @numba.njit(cache=True)
 def _bounds(q, a, tau_env, tau_pair, beyond, complete, scratch, out):
     """Lower bounds ``out`` (S + GP,) on every sphere's clearance and every geom pair's
-    distance (the least of its sphere pairs') at ``q``, exact wherever they fall below ``tau_env`` / ``tau_pair``; returns
-    the smallest, or the first that is ≤ 0 (a contact: the row is left unfinished); with
-    ``complete`` False, only whether some bound is ≤ 0 counts (pairs farther apart than
-    ``tau_pair`` are skipped). ``scratch``: the arrays of :func:`_scratch`. ``beyond``: ``q`` may leave the joint limits (then pairs proven apart
+    distance (the least of its sphere pairs') at ``q``, exact wherever they fall below
+    ``tau_env`` / ``tau_pair``; returns the smallest, or the first that is ≤ 0 (a contact:
+    the row is left unfinished). With ``complete`` False only whether some bound is ≤ 0
+    counts (pairs farther apart than ``tau_pair`` are skipped). ``scratch``: the arrays of
+    :func:`_scratch`. ``beyond``: ``q`` may leave the joint limits (then pairs proven apart
     within them are checked too)."""
     frames, centres, groups, ends = scratch
     _place(q, a, frames, centres)
@@ -236,7 +237,8 @@ def _beyond(q, a):
     return False
 
 
-def _scratch(a: SphereArrays):
+@numba.njit(cache=True)
+def _scratch(a):
     """Work arrays of :func:`_bounds` (body poses, sphere centres, group centres, segment
     ends) and one row of bounds."""
     scratch = (
@@ -248,14 +250,11 @@ def _scratch(a: SphereArrays):
     return scratch, np.empty(a.sphere_radius.shape[0] + a.gp_start.shape[0])
 
 
-_scratch_jit = numba.njit(cache=True)(_scratch)
-
-
 # ------------------------------------------------------------------ batch checks
 @numba.njit(cache=True)
 def in_collision_batch(qs, a, out):
     """``out[n]`` (bool, (N,)): configuration ``qs[n]`` collides under the sphere model."""
-    scratch, bounds = _scratch_jit(a)
+    scratch, bounds = _scratch(a)
     for n in range(qs.shape[0]):
         q = qs[n]
         out[n] = _bounds(q, a, 0.0, 0.0, _beyond(q, a), False, scratch, bounds) <= 0.0
@@ -265,7 +264,7 @@ def in_collision_batch(qs, a, out):
 @numba.njit(cache=True)
 def first_collision(qs, a):
     """Index of the first row of ``qs`` that collides, or -1."""
-    scratch, bounds = _scratch_jit(a)
+    scratch, bounds = _scratch(a)
     for n in range(qs.shape[0]):
         q = qs[n]
         if _bounds(q, a, 0.0, 0.0, _beyond(q, a), False, scratch, bounds) <= 0.0:
@@ -307,7 +306,7 @@ def edge_free(q_a, q_b, a, resolution, min_step):
             rate[ns + m] += a.gp_reach[m, k] * abs(delta[k])
         pair_rate = max(pair_rate, rate[ns + m])
     beyond = _beyond(q_a, a) or _beyond(q_b, a)
-    scratch, _ = _scratch_jit(a)
+    scratch, _ = _scratch(a)
     capacity = 2 * (steps + 1) + 16
     ts = np.empty(capacity)
     bounds = np.empty((capacity, width))

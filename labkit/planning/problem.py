@@ -29,7 +29,7 @@ import numpy as np
 
 from labkit.planning.arm_checks import SphereChecker, penetrates
 from labkit.planning.sampling import bisection_fractions, fractions
-from labkit.validation import as_configuration, as_configurations
+from labkit.validation import as_configuration, as_configurations, format_q
 
 if TYPE_CHECKING:
     from labkit.robots.arm import FrankaArm
@@ -57,11 +57,6 @@ class CollisionTimer:
                 self.seconds += time.perf_counter() - started
 
         return timed
-
-
-def format_q(q: np.ndarray) -> str:
-    """A configuration, short, for messages."""
-    return np.array2string(np.asarray(q, dtype=float), precision=3, separator=", ")
 
 
 def _closer_than(world: World2D, margin: float, qs: np.ndarray) -> np.ndarray:

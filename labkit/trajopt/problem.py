@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from labkit.validation import as_configuration
+from labkit.validation import as_configuration, format_q
 
 if TYPE_CHECKING:
     from labkit.robots.arm import FrankaArm
@@ -221,8 +221,8 @@ class GoalRegion:
         ]
         if beyond:
             reasons.append(
-                f"the hand is {' and '.join(beyond)} (ee site at {_fmt(position)}, box "
-                f"{_fmt(self.lower)} to {_fmt(self.upper)})"
+                f"the hand is {' and '.join(beyond)} (ee site at {format_q(position)}, box "
+                f"{format_q(self.lower)} to {format_q(self.upper)})"
             )
         if self.axis is not None:
             approach = rotation[:, 2]
@@ -230,8 +230,8 @@ class GoalRegion:
             if cosine < self.cos_angle:
                 tilt = math.degrees(math.acos(cosine))
                 reasons.append(
-                    f"the hand's approach axis {_fmt(approach)} is {tilt:.1f}° from the goal "
-                    f"axis {_fmt(self.unit_axis)} ({_direction(self.unit_axis)}), more than "
+                    f"the hand's approach axis {format_q(approach)} is {tilt:.1f}° from the goal "
+                    f"axis {format_q(self.unit_axis)} ({_direction(self.unit_axis)}), more than "
                     f"the {math.degrees(self.angle):.1f}° allowed"
                 )
         return "; ".join(reasons) if reasons else None
@@ -239,10 +239,6 @@ class GoalRegion:
     def contains(self, arm: FrankaArm, q) -> bool:
         """Whether the hand at ``q`` is in the goal region."""
         return self.violation(arm, q) is None
-
-
-def _fmt(vector) -> str:
-    return np.array2string(np.asarray(vector, dtype=float), precision=3, separator=", ")
 
 
 def _limits(value, default: np.ndarray, what: str, unit: str) -> np.ndarray:
@@ -317,7 +313,7 @@ class TrajectoryProblem:
         if len(outside):
             j = int(outside[0])
             raise ValueError(
-                f"start {_fmt(start)} is outside the joint limits: {joint_label(arm, j)} = "
+                f"start {format_q(start)} is outside the joint limits: {joint_label(arm, j)} = "
                 f"{start[j]:.4g} rad is not in [{arm.lower[j]:.4g}, {arm.upper[j]:.4g}]"
             )
         if arm.in_collision(start):
@@ -326,7 +322,7 @@ class TrajectoryProblem:
                 for (a, b), depth in sorted(penetrations(arm, start).items())
             ]
             raise ValueError(
-                f"start {_fmt(start)} is in collision: {', '.join(pairs) or 'geoms touch'}"
+                f"start {format_q(start)} is in collision: {', '.join(pairs) or 'geoms touch'}"
             )
         # The arm rests at the start: holding it there must be possible at all.
         gravity = arm.gravity_torques(start)
@@ -412,6 +408,6 @@ class TrajectoryProblem:
 
     def __repr__(self) -> str:
         return (
-            f"TrajectoryProblem({self.name!r}, start={_fmt(self.start)}, knots={self.knots}, "
+            f"TrajectoryProblem({self.name!r}, start={format_q(self.start)}, knots={self.knots}, "
             f"duration={self.duration:g} s)"
         )

@@ -30,6 +30,7 @@ from labkit.trajopt.problem import (
     joint_label,
     penetrations,
 )
+from labkit.validation import format_q
 
 __all__ = [
     "TrajectoryReport",
@@ -112,10 +113,6 @@ def _num(x: float, digits: int = 3) -> str:
     magnitude = abs(float(x))
     places = digits - 1 - math.floor(math.log10(magnitude)) if magnitude > 0 else digits
     return f"{x:.{max(0, places)}f}"
-
-
-def _fmt(vector) -> str:
-    return np.array2string(np.asarray(vector, dtype=float), precision=3, separator=", ")
 
 
 def _over_limit(values: np.ndarray, limits: np.ndarray, rtol: float) -> np.ndarray:
@@ -263,8 +260,8 @@ def verify_trajectory(
     if not np.all(np.abs(offset) <= tol):
         j = int(np.argmax(np.abs(offset)))
         problems.append(
-            f"the trajectory starts at q_0 = {_fmt(knots[0])}, not at the start "
-            f"{_fmt(problem.start)} ({joint_label(arm, j)} is off by {abs(offset[j]):.3g} rad; "
+            f"the trajectory starts at q_0 = {format_q(knots[0])}, not at the start "
+            f"{format_q(problem.start)} ({joint_label(arm, j)} is off by {abs(offset[j]):.3g} rad; "
             f"tolerance {tol:g})"
         )
 
