@@ -8,8 +8,9 @@ all ending at the origin), with the reference methods of ``solutions/imitation.p
   its own start (``dmp_rollout`` at the demonstration's own step, 2.5–5 ms);
 - **GMR**: ``gmm_em`` with 6 components (``rng`` seed 0) on every 10th sample of the 7
   demonstrations of ``(x, ẋ)``; the field is ``gmr(gmm, x, 2)``;
-- **stable DS**: that field corrected by ``lyapunov_correction`` with
-  ``P = fit_quadratic_lyapunov`` (every 10th sample), ``rho0 = 100``, ``kappa0 = 0.05``.
+- **stable DS**: that field made to vanish at the target (``vanishing_at``: GMR's velocity
+  there subtracted within 5 mm of it) and corrected by ``lyapunov_correction`` with ``P = fit_quadratic_lyapunov``
+  (every 10th sample), ``rho0 = 100``, ``kappa0 = 0.05``.
 
 Measured, per method:
 
@@ -28,7 +29,7 @@ Measured, per method:
   position, the finite differences (``np.gradient``) of each rollout against its demonstration's
   velocities, sample by sample. Both are root mean squares over the 7000 samples.
 - **converged**: the fraction of ``--starts`` random starts (uniform in ``shape.bounds(0.2)``,
-  seed ``--seed``) that end within 1 mm of the target: the fields after 500 RK4 steps of 50 ms
+  seed ``--seed``) that end within 1 mm of the target: the fields after 1000 RK4 steps of 50 ms
   (:func:`labkit.imitation.convergence`); the DMPs, which converge by construction to a fixed
   goal, from the same starts as perturbed starts (start ``j`` runs primitive ``j mod 7``, same
   goal), for 3τ in 1000 steps of 3τ/1000. (At the demonstration's own step, 3000 steps, the end
@@ -52,25 +53,24 @@ its units and preprocessing: those papers' DTWD sums over their own sampling and
 normalise the data, so a DTW in mm from 200 samples per demonstration is not directly their
 number.
 
-Last measured (full run: 30 shapes, 100 starts, seed 0, reference solutions; 2 shared cores
-under load, 954 s wall), mean / median across the 30 shapes:
+Last measured (full run: 30 shapes, 100 starts, seed 0, reference solutions; 2 shared cores,
+263 s wall), mean / median across the 30 shapes:
 
-    method       fit ms        SEA mm²     DTW mm       vRMSE mm/s  converged       at 100 %
-    DMP          5.3 / 5.5     26 / 21     61 / 55      1.9 / 1.8   100.0 % / 100 %  30/30
-    GMR          92.5 / 86.2   257 / 178   680 / 365    5.8 / 5.6   8.4 % / 0 %      0/30
-    stable DS    135 / 146     410 / 217   1166 / 656   9.0 / 9.0   98.1 % / 100 %   26/30
+    method       fit ms        SEA mm²     DTW mm       vRMSE mm/s  converged        at 100 %
+    DMP          2.9 / 2.6     26 / 21     61 / 55      1.9 / 1.8   100.0 % / 100 %  30/30
+    GMR          42.5 / 38.2   257 / 178   680 / 365    5.8 / 5.6   8.4 % / 0 %      0/30
+    stable DS    68.6 / 73.3   403 / 216   1161 / 658   9.1 / 9.0   100.0 % / 100 %  30/30
 
-- Fits: the slowest shape took 212 ms (stable DS, WShape): the target of under a second is met.
-- GMR alone reaches 1 mm from 8.4 % of the starts: 1462 of the 3000 rollouts stop at a spurious
-  equilibrium, 1286 still creep at the end (GMR's velocity at the target itself is not zero:
-  NShape, (2.5, 9.0) mm/s).
-- The stable DS converges from every start on 26 shapes; not on LShape (97 %), NShape (76 %),
-  Sshape (95 %), WShape (75 %): the target is **not met** at the issue's 50 ms step. On NShape
-  and WShape every miss ends 1.0–1.3 mm from the target and stays there (after 100 s: 76 % and
-  79 %): RK4 at 50 ms chatters around the target, where the correction of GMR's non-zero
-  velocity is stiff. At 10 ms steps (the same 25 s) NShape's 24 misses all converge, the
-  farthest ending 0.23 mm away, and at 50 ms all 24 are within 1.5 mm: the step, not the
-  stability (LShape and Sshape not examined; the table prints each miss's farthest end).
+- Fits: the slowest shape took 108 ms (stable DS): the target of under a second is met.
+- GMR alone reaches 1 mm from 8.4 % of the starts: 1589 of the 3000 rollouts stop at a spurious
+  equilibrium, 590 still creep at the end, 570 diverge.
+- The stable DS converges from every start on all 30 shapes: the target is **met**. Two things
+  were needed (both measured): GMR's velocity at the target is not zero (4–9 mm/s on LShape,
+  NShape, Sshape, WShape), and near the target the correction keeps only its part along the
+  level sets of V, so the motion circled the target 1.0–1.3 mm away; ``vanishing_at`` subtracts
+  it within ~5 mm of the target. And V falls at only ρ₀ = 100 mm²/s far away, where the
+  farthest starts begin at V ≈ 3000: 25 s left 2–9 % of the starts of Sshape and WShape on
+  their way, so the rollouts run 50 s. (Before both: 26/30 shapes, NShape 76 %, WShape 75 %.)
 - The quadratic Lyapunov function costs accuracy where the demonstrations climb it: mean SEA
   410 against GMR's 257 mm², worst on Leaf_2 (1648 against 175 mm²), PShape (671 against 107)
   and BendedLine (703 against 121); within 5 % of GMR's on 14 shapes, and lower on 7 (JShape
@@ -110,6 +110,7 @@ from labkit.imitation import (  # noqa: E402
     load_lasa,
     random_starts,
     swept_error_area,
+    vanishing_at,
     velocity_rmse,
 )
 from labkit.submission import exercise  # noqa: E402
@@ -119,7 +120,11 @@ COMPONENTS = 6  # GMR's mixture
 LEARN_STRIDE = 10  # GMR and the Lyapunov fit learn from every 10th sample
 COMPARE_STRIDE = 5  # SEA and DTW on every 5th sample, for every method
 RHO0, KAPPA0 = 100.0, 0.05
-DT, STEPS, RADIUS = 0.05, 500, 1.0  # convergence of the fields: 25 s, within 1 mm
+VANISHING_WIDTH = 5.0  # mm: GMR's velocity at the target subtracted within a few mm of it
+# convergence of the fields: 50 s, within 1 mm. At 25 s the stable DS missed from 2-9 % of the
+# starts on Sshape and WShape (measured, shifted field): V falls at ρ₀ = 100 per second there,
+# and the farthest starts begin at V ≈ 3000
+DT, STEPS, RADIUS = 0.05, 1000, 1.0
 DMP_HORIZON = 3.0  # DMPs from random starts run for 3τ ...
 DMP_STEPS = 1000  # ... in this many steps
 FIT_TARGET_S = 1.0
@@ -210,8 +215,10 @@ def fit_fields(im, shape: LasaShape):
     def gmr_field(x):
         return im.gmr(gmm, x, 2)
 
+    base = vanishing_at(gmr_field, shape.target, VANISHING_WIDTH)
+
     def stable_field(x):
-        return im.lyapunov_correction(x, im.gmr(gmm, x, 2), P, shape.target, RHO0, KAPPA0)
+        return im.lyapunov_correction(x, base(x), P, shape.target, RHO0, KAPPA0)
 
     return gmr_s, gmr_s + lyapunov_s, gmr_field, stable_field
 

@@ -17,7 +17,13 @@ ways:
 - ``lyapunov_correction``: the field made globally asymptotically stable at the target by a
   quadratic Lyapunov function;
 - ``modulate``: the modulation matrix of Khansari-Zadeh and Billard (2012) that bends a field
-  around an obstacle (:class:`labkit.imitation.Ellipse`) and keeps its target.
+  around an obstacle (:class:`labkit.imitation.Ellipse`) and keeps its target;
+- ``closest_configuration``: the correspondence problem for one hand position — the Franka
+  configuration closest to it under a weighted metric, within the joint limits;
+- ``fit_policy`` and ``dagger``: a Franka reaching policy learned from an expert
+  (:class:`labkit.imitation.reaching.ReachingTask`) by behaviour cloning — ridge regression
+  on random Fourier features (:class:`labkit.imitation.policies.FeaturePolicy`) — and by
+  DAgger, which labels the learner's own states with the expert's actions.
 
 Arrays have one row per sample: positions (n, d), velocities (n, d).
 """
@@ -25,9 +31,15 @@ Arrays have one row per sample: positions (n, d), velocities (n, d).
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import least_squares
 from scipy.special import logsumexp
 
 from labkit.imitation import Dmp, Ellipse, Gmm, GmmFit, log_gaussian
+from labkit.imitation.dagger import DaggerRun
+from labkit.imitation.policies import FeaturePolicy, FourierFeatures
+from labkit.imitation.reaching import ReachingTask, rollout
+from labkit.robots import FrankaArm
+from labkit.validation import as_configuration
 
 __all__ = [
     "dmp_fit",
@@ -39,6 +51,9 @@ __all__ = [
     "gmr",
     "lyapunov_correction",
     "modulate",
+    "closest_configuration",
+    "fit_policy",
+    "dagger",
 ]
 
 
@@ -247,3 +262,87 @@ def modulate(x, velocity, obstacle: Ellipse, reactivity: float = 1.0) -> np.ndar
     and still reach the target.
     """
     raise NotImplementedError("implement modulate in exercises/imitation.py (hint: per point build E from the unit normal and its perpendicular, D from Γ, and apply E D E⁻¹ (np.linalg.solve or the inverse of a 2x2))")
+
+
+# ------------------------------------------------------------ the correspondence problem
+def closest_configuration(
+    arm: FrankaArm, target, posture=None, posture_weight: float = 1e-5, q0=None
+) -> np.ndarray:
+    """The Franka configuration closest to the hand position ``target`` (3,), in metres, under
+    the metric
+
+        c(q) = ‖x(q) − x*‖² + w ‖q − θ*‖²,     q_min ≤ q ≤ q_max,
+
+    with ``x(q)`` the hand (``arm.fk(q)[0]``), ``θ*`` the ``posture`` reference (7,) (default
+    ``arm.home``) and ``w`` = ``posture_weight`` (m²/rad²: small, so that the posture only
+    settles the arm's redundancy). Written as least squares, ``c = ‖r(q)‖²`` with the residual
+    ``r(q) = [x(q) − x*, √w (q − θ*)]`` (10,) and its Jacobian ``[J_p(q); √w I]`` (10, 7),
+    ``J_p = arm.jacobian(q)[:3]``: minimise it within the joint limits (``arm.lower``,
+    ``arm.upper``) from ``q0`` (default ``arm.home``) with ``scipy.optimize.least_squares``.
+
+    Where the target is out of reach, the answer is the closest compromise and its residual
+    ``‖x(q) − x*‖`` is what the Franka cannot do: that is the correspondence problem.
+
+    Graded: the configuration is within the limits; no configuration near it has a lower
+    cost (the grader minimises again from it); a target in reach is reached within 1 mm, one
+    behind the robot too (a joint at its limit), and one out of reach as closely as the arm
+    can.
+    """
+    raise NotImplementedError("implement closest_configuration in exercises/imitation.py (hint: two small functions of q (the residual and its Jacobian), then least_squares(residual, q0, jac=..., bounds=(arm.lower, arm.upper)))")
+
+
+def fit_policy(
+    observations,
+    actions,
+    ridge: float = 1e-3,
+    features: int = 300,
+    bandwidth: float = 3.0,
+    seed: int = 0,
+) -> FeaturePolicy:
+    """Behaviour cloning's learner: ridge regression of ``actions`` (n, m) on random Fourier
+    features of ``observations`` (n, d).
+
+    With the features ``φ = FourierFeatures.fit(observations, features, bandwidth, seed)`` and
+    ``Φ = φ(observations)`` (n, F), the weights minimise
+
+        ‖Φ W − A‖² + λ n ‖W‖²,     W = (ΦᵀΦ + λ n I)⁻¹ Φᵀ A,
+
+    (λ = ``ridge``; the ``n`` keeps λ's meaning as the data grow). Return
+    ``FeaturePolicy(φ, W)``, the policy ``π(o) = φ(o) W``.
+
+    Graded: the weights are the ridge solution of the data (checked on data the grader makes
+    up and on the reaching task's expert data); the policy is the same for the same data.
+    """
+    raise NotImplementedError("implement fit_policy in exercises/imitation.py (hint: build the features from the observations, then one np.linalg.solve of the regularised normal equations)")
+
+
+def dagger(
+    task: ReachingTask,
+    observations,
+    actions,
+    rounds: int = 5,
+    episodes: int = 5,
+    rng: np.random.Generator | None = None,
+) -> DaggerRun:
+    """DAgger (Ross, Gordon and Bagnell 2011) on the reaching ``task``, from the expert's data
+    ``observations`` (N₀, 13) and ``actions`` (N₀, 7).
+
+    ``π₀ = fit_policy(D₀)`` on the expert's data ``D₀``; then for each of ``rounds`` rounds:
+
+    1. roll the current policy out on ``episodes`` episodes, each from
+       ``q0, goal = task.sample(rng)`` with ``rollout(task, policy, q0, goal)``;
+    2. label every state it visited with the expert's action there
+       (``Rollout.observations`` and ``Rollout.expert_actions``);
+    3. aggregate: ``D ← D ∪`` those pairs, and fit the next policy to all of ``D``.
+
+    (The learner alone acts from the first round on: DAgger's mixing β = 0 after ``π₀``.)
+    Return ``DaggerRun(policies, observations, actions, sizes)``: the ``rounds + 1``
+    policies, the aggregated data (expert rows first, then the rounds' in order) and the
+    size of the data each policy was fitted to.
+
+    Graded: the data keep the expert's rows and add ``episodes · horizon`` rows per round,
+    each round's rows are states its policy visited, every label is the expert's action at
+    its state, each policy is the ridge fit of the data so far, the same ``rng`` seed gives
+    the same run, and the last policy reaches the goal far more often than ``π₀``.
+    """
+    raise NotImplementedError("implement dagger in exercises/imitation.py (hint: keep lists of observation and label arrays; each round, rollout() the current policy, append run.observations and run.expert_actions, refit on np.vstack of everything)")

@@ -14,7 +14,13 @@ ways:
 - ``lyapunov_correction``: the field made globally asymptotically stable at the target by a
   quadratic Lyapunov function;
 - ``modulate``: the modulation matrix of Khansari-Zadeh and Billard (2012) that bends a field
-  around an obstacle (:class:`labkit.imitation.Ellipse`) and keeps its target.
+  around an obstacle (:class:`labkit.imitation.Ellipse`) and keeps its target;
+- ``closest_configuration``: the correspondence problem for one hand position — the Franka
+  configuration closest to it under a weighted metric, within the joint limits;
+- ``fit_policy`` and ``dagger``: a Franka reaching policy learned from an expert
+  (:class:`labkit.imitation.reaching.ReachingTask`) by behaviour cloning — ridge regression
+  on random Fourier features (:class:`labkit.imitation.policies.FeaturePolicy`) — and by
+  DAgger, which labels the learner's own states with the expert's actions.
 
 Arrays have one row per sample: positions (n, d), velocities (n, d).
 """
@@ -22,9 +28,15 @@ Arrays have one row per sample: positions (n, d), velocities (n, d).
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import least_squares
 from scipy.special import logsumexp
 
 from labkit.imitation import Dmp, Ellipse, Gmm, GmmFit, log_gaussian
+from labkit.imitation.dagger import DaggerRun
+from labkit.imitation.policies import FeaturePolicy, FourierFeatures
+from labkit.imitation.reaching import ReachingTask, rollout
+from labkit.robots import FrankaArm
+from labkit.validation import as_configuration
 
 __all__ = [
     "dmp_fit",
@@ -36,6 +48,9 @@ __all__ = [
     "gmr",
     "lyapunov_correction",
     "modulate",
+    "closest_configuration",
+    "fit_policy",
+    "dagger",
 ]
 
 
@@ -382,4 +397,128 @@ def modulate(x, velocity, obstacle: Ellipse, reactivity: float = 1.0) -> np.ndar
     eigen = np.stack([1.0 - inverse, 1.0 + inverse], axis=1)  # (n, 2)
     coordinates = np.linalg.solve(basis, f[:, :, None])[:, :, 0]  # E⁻¹ f
     return np.einsum("nij,nj->ni", basis, eigen * coordinates)
+    # END SOLUTION
+
+
+# ------------------------------------------------------------ the correspondence problem
+def closest_configuration(
+    arm: FrankaArm, target, posture=None, posture_weight: float = 1e-5, q0=None
+) -> np.ndarray:
+    """The Franka configuration closest to the hand position ``target`` (3,), in metres, under
+    the metric
+
+        c(q) = ‖x(q) − x*‖² + w ‖q − θ*‖²,     q_min ≤ q ≤ q_max,
+
+    with ``x(q)`` the hand (``arm.fk(q)[0]``), ``θ*`` the ``posture`` reference (7,) (default
+    ``arm.home``) and ``w`` = ``posture_weight`` (m²/rad²: small, so that the posture only
+    settles the arm's redundancy). Written as least squares, ``c = ‖r(q)‖²`` with the residual
+    ``r(q) = [x(q) − x*, √w (q − θ*)]`` (10,) and its Jacobian ``[J_p(q); √w I]`` (10, 7),
+    ``J_p = arm.jacobian(q)[:3]``: minimise it within the joint limits (``arm.lower``,
+    ``arm.upper``) from ``q0`` (default ``arm.home``) with ``scipy.optimize.least_squares``.
+
+    Where the target is out of reach, the answer is the closest compromise and its residual
+    ``‖x(q) − x*‖`` is what the Franka cannot do: that is the correspondence problem.
+
+    Graded: the configuration is within the limits; no configuration near it has a lower
+    cost (the grader minimises again from it); a target in reach is reached within 1 mm, one
+    behind the robot too (a joint at its limit), and one out of reach as closely as the arm
+    can.
+    """
+    # BEGIN SOLUTION hint: two small functions of q (the residual and its Jacobian), then least_squares(residual, q0, jac=..., bounds=(arm.lower, arm.upper))
+    hand_target = as_configuration(target, 3, "target")
+    posture = arm.home if posture is None else arm.check_q(posture, "posture")
+    start = np.clip(arm.home if q0 is None else arm.check_q(q0, "q0"), arm.lower, arm.upper)
+    root = np.sqrt(posture_weight)
+
+    def residual(q):
+        return np.concatenate([arm.fk(q)[0] - hand_target, root * (q - posture)])
+
+    def jacobian(q):
+        return np.vstack([arm.jacobian(q)[:3], root * np.eye(7)])
+
+    found = least_squares(residual, start, jac=jacobian, bounds=(arm.lower, arm.upper))
+    return found.x
+    # END SOLUTION
+
+
+def fit_policy(
+    observations,
+    actions,
+    ridge: float = 1e-3,
+    features: int = 300,
+    bandwidth: float = 3.0,
+    seed: int = 0,
+) -> FeaturePolicy:
+    """Behaviour cloning's learner: ridge regression of ``actions`` (n, m) on random Fourier
+    features of ``observations`` (n, d).
+
+    With the features ``φ = FourierFeatures.fit(observations, features, bandwidth, seed)`` and
+    ``Φ = φ(observations)`` (n, F), the weights minimise
+
+        ‖Φ W − A‖² + λ n ‖W‖²,     W = (ΦᵀΦ + λ n I)⁻¹ Φᵀ A,
+
+    (λ = ``ridge``; the ``n`` keeps λ's meaning as the data grow). Return
+    ``FeaturePolicy(φ, W)``, the policy ``π(o) = φ(o) W``.
+
+    Graded: the weights are the ridge solution of the data (checked on data the grader makes
+    up and on the reaching task's expert data); the policy is the same for the same data.
+    """
+    # BEGIN SOLUTION hint: build the features from the observations, then one np.linalg.solve of the regularised normal equations
+    x = _samples(observations, "observations")
+    y = _samples(actions, "actions")
+    if len(y) != len(x):
+        raise ValueError(f"actions must have one row per observation ({len(x)}), got {len(y)} rows")
+    phi_map = FourierFeatures.fit(x, features, bandwidth, seed)
+    phi = phi_map(x)
+    gram = phi.T @ phi + ridge * len(x) * np.eye(phi.shape[1])
+    return FeaturePolicy(phi_map, np.linalg.solve(gram, phi.T @ y))
+    # END SOLUTION
+
+
+def dagger(
+    task: ReachingTask,
+    observations,
+    actions,
+    rounds: int = 5,
+    episodes: int = 5,
+    rng: np.random.Generator | None = None,
+) -> DaggerRun:
+    """DAgger (Ross, Gordon and Bagnell 2011) on the reaching ``task``, from the expert's data
+    ``observations`` (N₀, 13) and ``actions`` (N₀, 7).
+
+    ``π₀ = fit_policy(D₀)`` on the expert's data ``D₀``; then for each of ``rounds`` rounds:
+
+    1. roll the current policy out on ``episodes`` episodes, each from
+       ``q0, goal = task.sample(rng)`` with ``rollout(task, policy, q0, goal)``;
+    2. label every state it visited with the expert's action there
+       (``Rollout.observations`` and ``Rollout.expert_actions``);
+    3. aggregate: ``D ← D ∪`` those pairs, and fit the next policy to all of ``D``.
+
+    (The learner alone acts from the first round on: DAgger's mixing β = 0 after ``π₀``.)
+    Return ``DaggerRun(policies, observations, actions, sizes)``: the ``rounds + 1``
+    policies, the aggregated data (expert rows first, then the rounds' in order) and the
+    size of the data each policy was fitted to.
+
+    Graded: the data keep the expert's rows and add ``episodes · horizon`` rows per round,
+    each round's rows are states its policy visited, every label is the expert's action at
+    its state, each policy is the ridge fit of the data so far, the same ``rng`` seed gives
+    the same run, and the last policy reaches the goal far more often than ``π₀``.
+    """
+    # BEGIN SOLUTION hint: keep lists of observation and label arrays; each round, rollout() the current policy, append run.observations and run.expert_actions, refit on np.vstack of everything
+    x = [_samples(observations, "observations", 13)]
+    y = [_samples(actions, "actions", 7)]
+    if len(y[0]) != len(x[0]):
+        raise ValueError("actions must have one row per observation")
+    policies = [fit_policy(x[0], y[0])]
+    sizes = [len(x[0])]
+    for _ in range(rounds):
+        episodes_of_round = [task.sample(rng) for _ in range(episodes)]
+        for start, goal in episodes_of_round:
+            run = rollout(task, policies[-1], start, goal)
+            x.append(run.observations)
+            y.append(run.expert_actions)
+        data_x, data_y = np.vstack(x), np.vstack(y)
+        policies.append(fit_policy(data_x, data_y))
+        sizes.append(len(data_x))
+    return DaggerRun(tuple(policies), np.vstack(x), np.vstack(y), tuple(sizes))
     # END SOLUTION

@@ -1,14 +1,18 @@
 """labkit.imitation.reaching: the Franka reaching task, its expert, rollouts, and the
-compounding error of behaviour cloning that DAgger removes (with a 15-line numpy learner)."""
+compounding error of behaviour cloning (labkit.imitation.dagger), with a ridge learner on the
+library's features. DAgger itself is an exercise: tests/graded/test_imitation.py."""
 
 from __future__ import annotations
 
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
 
 import labkit  # noqa: F401  (picks the rendering backend before mujoco is imported)
+from labkit.imitation.dagger import CompoundingError, compounding_error
+from labkit.imitation.policies import FeaturePolicy, FourierFeatures
 from labkit.imitation.reaching import (
     OBSERVATION_SIZE,
     Evaluation,
@@ -18,7 +22,7 @@ from labkit.imitation.reaching import (
     expert_dataset,
     rollout,
 )
-from labkit.robots.scenes import Box
+from labkit.robots.scenes import Box, Sphere
 
 
 @pytest.fixture(scope="module")
@@ -26,44 +30,16 @@ def task() -> ReachingTask:
     return ReachingTask()
 
 
-# ------------------------------------------------- the learner a student writes
-class RidgeFeatures:
-    """Ridge regression of the actions on random Fourier features of the standardised
-    observation, plus the observation itself and a bias (what the notebook asks for)."""
-
-    def __init__(self, features: int = 300, bandwidth: float = 3.0, ridge=1e-3, seed: int = 0):
-        self.features, self.bandwidth, self.ridge, self.seed = features, bandwidth, ridge, seed
-
-    def _phi(self, x: np.ndarray) -> np.ndarray:
-        z = (x - self.mean) / self.scale
-        return np.hstack([np.cos(z @ self.w + self.b), z, np.ones((len(z), 1))])
-
-    def fit(self, x: np.ndarray, y: np.ndarray) -> RidgeFeatures:
-        rng = np.random.default_rng(self.seed)
-        self.mean, self.scale = x.mean(0), x.std(0) + 1e-8
-        self.w = rng.standard_normal((x.shape[1], self.features)) / self.bandwidth
-        self.b = rng.uniform(0, 2 * np.pi, self.features)
-        phi = self._phi(x)
-        gram = phi.T @ phi + self.ridge * len(x) * np.eye(phi.shape[1])
-        self.coef = np.linalg.solve(gram, phi.T @ y)
-        return self
-
-    def __call__(self, observation: np.ndarray) -> np.ndarray:
-        return (self._phi(observation[None]) @ self.coef)[0]
-
-
-def bc_and_dagger(task, seed, demos=10, iterations=5, per_iteration=5):
-    """BC on ``demos`` expert episodes; DAgger from it: roll the learner out, label its states
-    with the expert, aggregate, refit, ``iterations`` times."""
-    rng = np.random.default_rng(seed)
-    x, y = expert_dataset(task, demos, rng)
-    bc = policy = RidgeFeatures(seed=seed).fit(x, y)
-    for _ in range(iterations):
-        runs = [rollout(task, policy, *task.sample(rng)) for _ in range(per_iteration)]
-        x = np.vstack([x, *(r.observations for r in runs)])
-        y = np.vstack([y, *(r.expert_actions for r in runs)])
-        policy = RidgeFeatures(seed=seed).fit(x, y)
-    return bc, policy
+# ------------------------------------------------- a learner (not the exercise's code)
+def ridge_policy(x: np.ndarray, y: np.ndarray, ridge: float = 1e-3) -> FeaturePolicy:
+    """Ridge regression on the library's Fourier features, by least squares on the augmented
+    system (the exercise writes the normal equations)."""
+    features = FourierFeatures.fit(x)
+    phi = features(x)
+    size = phi.shape[1]
+    a = np.vstack([phi, np.sqrt(ridge * len(x)) * np.eye(size)])
+    b = np.vstack([y, np.zeros((size, y.shape[1]))])
+    return FeaturePolicy(features, np.linalg.lstsq(a, b, rcond=None)[0])
 
 
 # ------------------------------------------------------------------ the expert
@@ -220,39 +196,31 @@ def test_errors_name_what_was_expected(task):
         task.horizon = 10
 
 
-# ------------------------------------------- compounding error, and DAgger's fix
-def test_behaviour_cloning_errs_more_on_its_own_states_than_on_the_experts():
-    task = ReachingTask()
+# ------------------------------------------------------------- compounding error
+def test_behaviour_cloning_errs_more_on_its_own_states_than_on_the_experts(task):
     x, y = expert_dataset(task, 10, np.random.default_rng(0))
-    bc = RidgeFeatures(seed=0).fit(x, y)
-    own, expert = [], []
-    rng = np.random.default_rng(7)
-    for _ in range(10):
-        q0, goal = task.sample(rng)
-        mine = rollout(task, bc, q0, goal)
-        theirs = rollout(task, task.expert_policy, q0, goal)
-        own.append(np.linalg.norm(mine.actions - mine.expert_actions, axis=1))
-        expert.append(
-            np.linalg.norm([bc(o) for o in theirs.observations] - theirs.expert_actions, axis=1)
-        )
-    own, expert = np.mean(own, axis=0), np.mean(expert, axis=0)
-    # same error at the start; in the last third (steps 40-59) on its own states
-    # measured 0.58 rad/s (30 episodes), on the expert's 0.17: the drift compounds
-    assert own[0] == pytest.approx(expert[0])
-    assert own[40:].mean() > 2 * expert[40:].mean()
+    drift = compounding_error(task, ridge_policy(x, y), 10, np.random.default_rng(7))
+    assert isinstance(drift, CompoundingError) and drift.episodes == 10
+    assert drift.own.shape == drift.expert.shape == (task.horizon,)
+    # same error at the start (the same first state); in the last third (steps 40-59)
+    # measured 0.58 rad/s on its own states (30 episodes), 0.17 on the expert's: the drift
+    # compounds
+    assert drift.own[0] == pytest.approx(drift.expert[0])
+    assert drift.own[40:].mean() > 2 * drift.expert[40:].mean()
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_dagger_beats_behaviour_cloning(seed):
-    task = ReachingTask()
-    bc, dagger = bc_and_dagger(task, seed)
-    bc_result = evaluate(task, bc, 40, np.random.default_rng(1000 + seed))
-    dagger_result = evaluate(task, dagger, 40, np.random.default_rng(1000 + seed))
-    # success over 40 episodes, seeds 0-9 (10 demos, then 5 DAgger iterations of 5):
-    #   BC      0.42 0.10 0.40 0.23 0.38 0.20 0.17 0.12 0.30 0.17  (mean 0.25, max 0.43)
-    #   DAgger  0.97 0.90 0.90 1.00 0.97 0.85 0.90 0.82 0.85 0.93  (mean 0.91, min 0.82)
-    # (BC on as many expert episodes as DAgger saw, 35: mean 0.84, 0.65-0.93)
-    assert bc_result.success_rate <= 0.5
-    assert dagger_result.success_rate >= 0.8
-    assert dagger_result.success_rate - bc_result.success_rate >= 0.4
-    assert dagger_result.mean_final_error < bc_result.mean_final_error
+def test_the_expert_has_no_compounding_error(task):
+    drift = compounding_error(task, task.expert_policy, 3, np.random.default_rng(1))
+    assert np.allclose(drift.own, 0.0) and np.allclose(drift.expert, 0.0)
+
+
+def test_a_task_survives_pickling(task):
+    """The grader sends the task to the student's worker by pickle: the copy must work."""
+    copy = pickle.loads(pickle.dumps(task))
+    assert copy == task
+    q0, goal = task.sample(np.random.default_rng(8))
+    assert np.allclose(copy.expert(q0, goal), task.expert(q0, goal))
+    assert np.allclose(copy.hand(q0), task.hand(q0))
+    moved = ReachingTask(ball=Sphere(pos=(0.5, 0.05, 0.38), radius=0.08, name="ball"))
+    again = pickle.loads(pickle.dumps(moved))
+    assert again.ball == moved.ball and again != task

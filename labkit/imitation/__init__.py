@@ -5,7 +5,8 @@
 - :mod:`~labkit.imitation.metrics` — the LASA benchmark's swept error area, velocity RMSE and
   dynamic time warping distance;
 - :mod:`~labkit.imitation.dynamical_system` — rollouts of a field ``ẋ = f(x)``
-  (:func:`integrate`) and whether they reach the target (:func:`convergence`);
+  (:func:`integrate`), whether they reach the target (:func:`convergence`), and a field
+  shifted to vanish there (:func:`vanishing_at`);
 - :mod:`~labkit.imitation.dmp` — :class:`Dmp`, a discrete movement primitive's parameters
   and basis;
 - :mod:`~labkit.imitation.gmm` — :class:`Gmm` (a checked Gaussian mixture) and :class:`GmmFit`;
@@ -16,7 +17,11 @@
 - :mod:`~labkit.imitation.what_to_imitate` — the metrics of what to imitate (target,
   direction, speed, posture);
 - :mod:`~labkit.imitation.reaching` — a Franka reaching task, its expert and rollouts, for
-  behaviour cloning and DAgger.
+  behaviour cloning and DAgger;
+- :mod:`~labkit.imitation.policies` — the learner of behaviour cloning, a linear map of random
+  Fourier features (:class:`FeaturePolicy`);
+- :mod:`~labkit.imitation.dagger` — what a DAgger run returns (:class:`~labkit.imitation.dagger.DaggerRun`),
+  the compounding error of a policy, and behaviour cloning against DAgger for the same data.
 """
 
 from labkit.imitation.dmp import Dmp
@@ -26,12 +31,14 @@ from labkit.imitation.dynamical_system import (
     convergence,
     integrate,
     random_starts,
+    vanishing_at,
 )
 from labkit.imitation.gmm import Gmm, GmmFit, log_gaussian
 from labkit.imitation.lasa import SHAPES, Demonstration, LasaShape, load_lasa
 from labkit.imitation.lyapunov import fit_quadratic_lyapunov, lyapunov_violations
 from labkit.imitation.metrics import dtw_distance, resample, swept_error_area, velocity_rmse
 from labkit.imitation.obstacles import Ellipse
+from labkit.imitation.policies import FeaturePolicy, FourierFeatures
 
 __all__ = [
     "SHAPES",
@@ -39,7 +46,9 @@ __all__ = [
     "Demonstration",
     "Dmp",
     "Ellipse",
+    "FeaturePolicy",
     "Field",
+    "FourierFeatures",
     "Gmm",
     "GmmFit",
     "LasaShape",
@@ -53,5 +62,6 @@ __all__ = [
     "random_starts",
     "resample",
     "swept_error_area",
+    "vanishing_at",
     "velocity_rmse",
 ]

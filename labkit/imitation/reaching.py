@@ -38,6 +38,7 @@ A colliding rollout goes on (the kinematic arm passes through), so that every ro
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -161,6 +162,12 @@ class ReachingTask:
         object.__setattr__(self, "_jac", jacp[:, int(arm.dof_adr[0]) : int(arm.dof_adr[0]) + 7])
         object.__setattr__(self, "_damp", self.damping**2 * np.eye(3))
 
+    def __reduce__(self):
+        # Rebuilt from its fields: the private MjData and the views into it would otherwise
+        # come back as copies detached from each other (the expert then reads a stale hand).
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+        return (_rebuild_task, (fields,))
+
     # -------------------------------------------------------------- properties
     @property
     def lower(self) -> np.ndarray:
@@ -281,6 +288,10 @@ class ReachingTask:
         if ratio > 1:
             action /= ratio
         return action
+
+
+def _rebuild_task(fields: dict) -> ReachingTask:
+    return ReachingTask(**fields)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,9 @@
   one after the other: the sheet of the :class:`~labkit.imitation.franka.DrawingPlane`, the
   target, the pen's trace growing, earlier runs' traces kept in their colours;
 * :func:`drawing_camera` — the default camera of that video: over the pen's side of the
-  plane, looking at its origin.
+  plane, looking at its origin;
+* :func:`reaching_poses` — the arm at a few configurations with the hand targets they were
+  meant to reach (the correspondence problem's residuals).
 
 Frames are drawn by the renderers of :mod:`labkit.viz.render` (cached, headless); the traces
 are its polylines (:mod:`labkit.viz._renderers`) in the colours of matplotlib's ``tab10``.
@@ -27,7 +29,14 @@ from labkit.viz import cameras
 from labkit.viz._renderers import renderer
 from labkit.viz.cameras import Camera, look_at
 
-__all__ = ["drawing_camera", "drawing_video", "plot_paths", "plot_shapes", "streamlines"]
+__all__ = [
+    "drawing_camera",
+    "drawing_video",
+    "plot_paths",
+    "plot_shapes",
+    "reaching_poses",
+    "streamlines",
+]
 
 #: matplotlib's tab10 colours (RGBA), one per run
 COLOURS = np.array(
@@ -260,6 +269,48 @@ def drawing_video(
             _polyline(scene, np.vstack([run.hand[:row:stride], run.hand[row]]), COLOURS[index % 10])
             frames.append(cached.render())
     return np.stack(frames)
+
+
+def reaching_poses(
+    arm: FrankaArm,
+    configurations,
+    targets,
+    *,
+    camera: Camera = None,
+    width: int = 320,
+    height: int = 240,
+) -> np.ndarray:
+    """One image (height, width · k, 3) uint8: the arm at each of ``k`` ``configurations``
+    (k, 7), left to right, with its hand ``target`` (k, 3) as a red ball and a line from the
+    hand to it (the residual of the correspondence). ``camera`` defaults to the arm's
+    workspace seen from the front left, back far enough to show targets 1.5 m ahead; ``arm``'s
+    state is not changed."""
+    qs = np.atleast_2d(np.asarray(configurations, dtype=float))
+    goals = np.atleast_2d(np.asarray(targets, dtype=float))
+    if qs.shape[1:] != (7,) or goals.shape != (len(qs), 3):
+        raise ValueError(
+            f"configurations must be (k, 7) and targets (k, 3) with the same k, got {qs.shape} "
+            f"and {goals.shape}"
+        )
+    model = arm.model
+    cached = renderer(model, width, height)
+    if camera is None:  # the workspace from the front left, far enough back for 1.5 m ahead
+        lookat, _, azimuth, elevation = cameras.WORKSPACE_CAMERA
+        camera = look_at(np.add(lookat, (0.3, 0.0, -0.1)), 2.6, azimuth, elevation)
+    view = cameras.resolve(model, camera)
+    query = mujoco.MjData(model)
+    query.qpos[:], query.mocap_pos[:] = arm.data.qpos, arm.data.mocap_pos
+    query.mocap_quat[:] = arm.data.mocap_quat
+    images = []
+    for q, goal in zip(qs, goals, strict=True):
+        query.qpos[arm.qpos_adr] = q
+        mujoco.mj_forward(model, query)
+        cached.update_scene(query, camera=view)
+        scene = cached.scene
+        _marker(scene, mujoco.mjtGeom.mjGEOM_SPHERE, goal, (0.02,) * 3, np.eye(3), _TARGET_RGBA)
+        _polyline(scene, np.array([query.site_xpos[arm.ee_site], goal]), _TARGET_RGBA, 2.0)
+        images.append(cached.render())
+    return np.concatenate(images, axis=1)
 
 
 # ------------------------------------------------------------------- 2-D figures of notebook 04

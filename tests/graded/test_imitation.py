@@ -15,6 +15,7 @@ import functools
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import least_squares
 from scipy.special import logsumexp, softmax
 from scipy.stats import multivariate_normal
 
@@ -23,6 +24,8 @@ from labkit.grading.checks import fmt, prerequisite, returned_array
 from labkit.imitation import (
     Dmp,
     Ellipse,
+    FeaturePolicy,
+    FourierFeatures,
     Gmm,
     GmmFit,
     convergence,
@@ -31,6 +34,8 @@ from labkit.imitation import (
     load_lasa,
     swept_error_area,
 )
+from labkit.imitation.dagger import DaggerRun
+from labkit.imitation.reaching import ReachingTask, evaluate, expert_dataset
 
 # Time limits are about 10x what the reference needs in the student worker on 2 shared cores,
 # at least 10 s.
@@ -748,3 +753,410 @@ def test_modulated_field_avoids_and_converges(imitation):
         f"modulate: the modulated field does not reach the target from {fmt(x0[failed[0]])}: "
         f"{result.failure(int(failed[0]))}"
     )
+
+
+# ------------------------------------------------------- behaviour cloning and DAgger
+@functools.cache
+def _reaching_task() -> ReachingTask:
+    return ReachingTask()
+
+
+@functools.cache
+def _expert_data(episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    return expert_dataset(_reaching_task(), episodes, np.random.default_rng(seed))
+
+
+def _ridge(phi: np.ndarray, y: np.ndarray, ridge: float) -> np.ndarray:
+    """The grader's ridge weights, by least squares on the augmented system
+    [Φ; √(λn) I] W ≈ [Y; 0] (not the normal equations the exercise writes)."""
+    n, size = phi.shape
+    a = np.vstack([phi, np.sqrt(ridge * n) * np.eye(size)])
+    b = np.vstack([y, np.zeros((size, y.shape[1]))])
+    return np.linalg.lstsq(a, b, rcond=None)[0]
+
+
+def _returned_policy(value, function: str) -> FeaturePolicy:
+    assert isinstance(value, FeaturePolicy), (
+        f"{function} must return a labkit.imitation.FeaturePolicy(features, weights), "
+        f"got {type(value).__name__}"
+    )
+    return value
+
+
+def _check_fit_policy(imitation, x, y, where: str, **options) -> FeaturePolicy:
+    ridge = options.get("ridge", 1e-3)
+    count, bandwidth = options.get("features", 300), options.get("bandwidth", 3.0)
+    seed = options.get("seed", 0)
+    policy = _returned_policy(imitation.fit_policy(x, y, **options), "fit_policy")
+    features = FourierFeatures.fit(x, count, bandwidth, seed)
+    same = (
+        policy.features.frequencies.shape == features.frequencies.shape
+        and np.allclose(policy.features.frequencies, features.frequencies)
+        and np.allclose(policy.features.mean, features.mean)
+        and np.allclose(policy.features.scale, features.scale)
+    )
+    assert same, (
+        f"fit_policy {where}: the policy's features are not FourierFeatures.fit(observations, "
+        f"{count}, {bandwidth}, {seed}) — fit the features to the observations with the "
+        "arguments given (the count, bandwidth and seed), so that the grader can rebuild them"
+    )
+    phi = features(x)
+    want = _ridge(phi, y, ridge)
+    got = np.asarray(policy.weights)
+    assert got.shape == want.shape, (
+        f"fit_policy {where}: the weights have shape {got.shape}; one row per feature and one "
+        f"column per action is {want.shape}"
+    )
+    scale = np.abs(want).max()
+    if not np.allclose(got, want, rtol=1e-5, atol=1e-7 * scale):
+        hints = []
+        # compared by their fitted values ΦW: without a ridge the weights are not unique when
+        # Φ is rank-deficient (the expert data), but the fitted values are
+        fitted = phi @ got
+
+        def fits_like(weights) -> bool:
+            other = phi @ weights
+            return np.allclose(fitted, other, atol=1e-4 * (np.abs(other).max() + 1e-12))
+
+        if fits_like(np.linalg.lstsq(phi, y, rcond=None)[0]):
+            hints.append("they are the least-squares weights without the ridge term")
+        elif fits_like(_ridge(phi, y, ridge / len(x))):
+            hints.append(
+                "they are the ridge weights for λ I; the penalty here is λ n ‖W‖², so the "
+                "normal equations carry λ n I, n the number of samples"
+            )
+        raise AssertionError(
+            f"fit_policy {where}: the weights are not the ridge solution "
+            f"argmin ‖ΦW − A‖² + λn‖W‖² (largest difference "
+            f"{np.abs(got - want).max():.3g}, weights up to {scale:.3g})"
+            + (f": {hints[0]}" if hints else "; revisit the regularised normal equations")
+        )
+    return policy
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(20)
+def test_fit_policy_is_ridge_regression_on_the_features(imitation):
+    """fit_policy returns the ridge regression of the actions on the Fourier features"""
+    rng = np.random.default_rng(21)
+    x = rng.normal(size=(200, 5)) * [1.0, 2.0, 0.5, 3.0, 1.0] + [0.0, 1.0, -2.0, 0.0, 5.0]
+    y = np.column_stack([np.sin(x[:, 0] + x[:, 1]), x[:, 2] * x[:, 3], np.cos(x[:, 4])])
+    _check_fit_policy(imitation, x, y, "on made-up data (200 × 5 → 3)")
+    _check_fit_policy(
+        imitation,
+        x,
+        y,
+        "with ridge=0.1, features=40, bandwidth=1.5, seed=3",
+        ridge=0.1,
+        features=40,
+        bandwidth=1.5,
+        seed=3,
+    )
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(30)
+def test_fit_policy_clones_the_expert(imitation):
+    """fit_policy on the expert's reaching data fits the expert's actions"""
+    x, y = _expert_data(10, 0)
+    policy = _check_fit_policy(imitation, x, y, "on 10 expert episodes of the reaching task")
+    # the reference fits the training actions to 0.038 rad/s RMS (measured), against a
+    # 0.45 rad/s spread of the actions about their mean
+    error = float(np.sqrt(np.mean(np.sum((policy(x) - y) ** 2, axis=1))))
+    assert error < 0.2, (
+        f"fit_policy: on its own training data the policy misses the expert's actions by "
+        f"{error:.3f} rad/s RMS"
+    )
+
+
+def _call_dagger(imitation, rounds: int, episodes: int, seed: int, demos: int = 10) -> DaggerRun:
+    x, y = _expert_data(demos, seed)
+    run = imitation.dagger(
+        _reaching_task(), x, y, rounds, episodes, np.random.default_rng(seed + 100)
+    )
+    assert isinstance(run, DaggerRun), (
+        f"dagger must return a labkit.imitation.dagger.DaggerRun, got {type(run).__name__}"
+    )
+    return run
+
+
+def _round_of(row: int, sizes: tuple[int, ...]) -> int:
+    return int(np.searchsorted(np.asarray(sizes), row, side="right"))
+
+
+def _check_dagger_data(imitation, rounds: int, episodes: int, seed: int) -> None:
+    with prerequisite("fit_policy", "test_fit_policy_is_ridge_regression_on_the_features"):
+        _check_fit_policy(imitation, *_expert_data(2, 5), "on 2 expert episodes")
+    task = _reaching_task()
+    horizon = task.horizon
+    x0, y0 = _expert_data(10, seed)
+    run = _call_dagger(imitation, rounds, episodes, seed)
+    where = f"dagger (rounds={rounds}, episodes={episodes})"
+    n0 = len(x0)
+    want = tuple(n0 + i * episodes * horizon for i in range(rounds + 1))
+    assert len(run.policies) == rounds + 1, (
+        f"{where}: {len(run.policies)} policies; one fitted to the expert's data and one per "
+        f"round makes {rounds + 1}"
+    )
+    assert run.sizes == want, (
+        f"{where}: data set sizes {list(run.sizes)}; starting from the expert's {n0} rows and "
+        f"adding every state of {episodes} episodes of {horizon} steps per round gives "
+        f"{list(want)}"
+    )
+    assert np.array_equal(run.observations[:n0], x0) and np.array_equal(run.actions[:n0], y0), (
+        f"{where}: the first {n0} rows are not the expert's data it was given: DAgger "
+        "aggregates, the expert's demonstrations stay in the data set"
+    )
+    # every label is the expert's action at its state
+    for row in range(n0, len(run.observations)):
+        q, goal = task.decode(run.observations[row])
+        label = task.expert(q, goal)
+        if not np.allclose(run.actions[row], label, atol=1e-9):
+            r = _round_of(row, run.sizes)
+            step = (row - n0) % horizon
+            raise AssertionError(
+                f"{where}: the label of round {r}'s row {row} (step {step} of its episode) is "
+                f"{fmt(run.actions[row])}, the expert's action at that state is {fmt(label)}. "
+                "DAgger labels every state the learner visited with what the expert would have "
+                "done there (Rollout.expert_actions), not with what the learner did"
+            )
+    # every round's states were visited by the policy before it
+    lower, upper, limit = task.lower, task.upper, task.velocity_limits
+    for start in range(n0, len(run.observations), horizon):
+        r = _round_of(start, run.sizes)
+        policy = run.policies[r - 1]
+        chunk = run.observations[start : start + horizon]
+        for t in range(horizon - 1):
+            q = chunk[t, :7]
+            moved = np.clip(q + np.clip(policy(chunk[t]), -limit, limit) * task.dt, lower, upper)
+            if np.allclose(chunk[t + 1, :7], moved, atol=1e-9):
+                continue
+            expert = np.clip(q + run.actions[start + t] * task.dt, lower, upper)
+            why = (
+                "they follow the expert's actions: rolling the expert out is behaviour "
+                "cloning with more demonstrations, DAgger rolls out the learner"
+                if np.allclose(chunk[t + 1, :7], expert, atol=1e-9)
+                else "DAgger rolls out the latest policy (policies[-1] before the round's "
+                "fit), one rollout() per episode, and keeps each episode's states in order"
+            )
+            raise AssertionError(
+                f"{where}: the states of round {r} (rows {start}–{start + horizon - 1}) were not "
+                f"visited by the policy fitted before that round (step {t} to {t + 1}): {why}"
+            )
+    # every policy is the ridge fit of the data so far
+    for i, (policy, size) in enumerate(zip(run.policies, run.sizes, strict=True)):
+        x, y = run.observations[:size], run.actions[:size]
+        features = FourierFeatures.fit(x)
+        fitted = _ridge(features(x), y, 1e-3)
+        ok = policy.weights.shape == fitted.shape and np.allclose(
+            policy(x[:: max(1, size // 200)]),
+            features(x[:: max(1, size // 200)]) @ fitted,
+            atol=1e-6,
+        )
+        assert ok, f"{where}: policies[{i}] is not fit_policy of the first {size} rows" + (
+            " (the expert's data alone: behaviour cloning)"
+            if i == 0
+            else f" (the expert's data and rounds 1–{i}): each round fits the next policy "
+            "to all the data aggregated so far, not to the round's new states alone"
+        )
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(60)
+def test_dagger_labels_the_learners_states(imitation):
+    """dagger aggregates the learner's own states, labelled by the expert, and refits"""
+    _check_dagger_data(imitation, rounds=2, episodes=3, seed=0)
+    _check_dagger_repeatable(imitation)
+
+
+def _check_dagger_repeatable(imitation) -> None:
+    first = _call_dagger(imitation, 1, 2, 3)
+    again = _call_dagger(imitation, 1, 2, 3)
+    assert np.array_equal(first.observations, again.observations), (
+        "dagger: two runs with the same rng seed visited different states — draw every "
+        "random number (the episodes' starts and goals) from the rng given, not from "
+        "np.random or a new default_rng()"
+    )
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(60)
+def test_dagger_data_other_sizes(imitation):
+    """dagger with 3 rounds of 1 episode"""
+    _check_dagger_data(imitation, rounds=3, episodes=1, seed=6)
+
+
+# DAgger after 5 rounds of 5 episodes from 10 expert episodes (as the tests call it), success
+# over 40 test episodes, seeds 0-9, the reference: 0.83 1.00 0.95 0.90 0.93 0.80 0.95 0.78 0.98
+# 0.95 (min 0.775, seed 7; seed 0 0.825); its π₀, behaviour cloning: 0.15-0.68, never closer
+# than 0.28 below DAgger (seed 2: 0.68 against 0.95). Wrong answers:
+# labels with the learner's own actions 0.13-0.43; each policy fitted to its round's states
+# alone 0.00 (rolling out π₀ every round, 0.58-0.95, or the expert, 0.78-1.00, fail the data
+# test instead). A correct dagger draws the same episodes from the same seed, so these
+# numbers are what any correct submission gets, up to rounding in the ridge solve.
+_DAGGER_SUCCESS = 0.7
+
+
+def _check_dagger_succeeds(imitation, seed: int) -> None:
+    with prerequisite("dagger", "test_dagger_labels_the_learners_states"):
+        _check_dagger_data(imitation, rounds=2, episodes=1, seed=seed)  # 2: a stale policy shows
+        _check_dagger_repeatable(imitation)  # else its success would change from run to run
+    task = _reaching_task()
+    run = _call_dagger(imitation, 5, 5, seed)
+    bc = evaluate(task, run.policies[0], 40, np.random.default_rng(1000 + seed))
+    result = evaluate(task, run.policy, 40, np.random.default_rng(1000 + seed))
+    assert result.success_rate >= _DAGGER_SUCCESS, (
+        f"dagger (5 rounds of 5 episodes, seed {seed}): the last policy reaches the goal in "
+        f"{result.success_rate:.0%} of 40 test episodes ({result}), behaviour cloning in "
+        f"{bc.success_rate:.0%}; DAgger should reach at least {_DAGGER_SUCCESS:.0%}. Check "
+        "that every round rolls out the newest policy and labels its states with the expert"
+    )
+    # DAgger's margin over its own π₀, seeds 0-9 (the reference): at least 0.28 (seed 2)
+    assert result.success_rate > bc.success_rate, (
+        f"dagger (5 rounds of 5 episodes, seed {seed}): the last policy reaches the goal in "
+        f"{result.success_rate:.0%} of 40 test episodes, no more often than behaviour cloning "
+        f"(policies[0], {bc.success_rate:.0%}): the rounds should add the states where the "
+        "clone goes wrong, labelled by the expert"
+    )
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(90)
+def test_dagger_beats_behaviour_cloning(imitation):
+    """after 5 rounds DAgger's policy reaches the goal in most test episodes"""
+    _check_dagger_succeeds(imitation, 0)
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(90)
+def test_dagger_other_seed(imitation):
+    """DAgger from other expert data"""
+    _check_dagger_succeeds(imitation, 7)
+
+
+# ------------------------------------------------------------ the correspondence problem
+@functools.cache
+def _arm():
+    return labkit.load_arm("table")
+
+
+def _grader_minimum(arm, target, posture, weight, q0) -> tuple[np.ndarray, float]:
+    """The grader's own minimum of c(q) = ‖x(q) − x*‖² + w‖q − θ*‖² within the joint limits,
+    from ``q0``, to tight tolerances: scipy's dogbox method (a box trust region, not the
+    reflective one the exercise's least_squares uses by default)."""
+    root = np.sqrt(weight)
+
+    def stacked(q):
+        return np.r_[arm.fk(q)[0] - target, root * (q - posture)]
+
+    def derivative(q):
+        return np.r_[arm.jacobian(q)[:3], root * np.eye(7)]
+
+    start = np.clip(q0, arm.lower, arm.upper)
+    found = least_squares(
+        stacked,
+        start,
+        jac=derivative,
+        bounds=(arm.lower, arm.upper),
+        method="dogbox",
+        ftol=1e-15,
+        xtol=1e-15,
+        gtol=1e-15,
+        max_nfev=500,
+    )
+    return found.x, float(2.0 * found.cost)
+
+
+def _check_closest(imitation, target, where: str, posture=None, weight=None) -> np.ndarray:
+    arm = _arm()
+    target = np.asarray(target, dtype=float)
+    options = {}
+    if posture is not None:
+        options["posture"] = posture
+    if weight is not None:
+        options["posture_weight"] = weight
+    reference = arm.home if posture is None else np.asarray(posture, dtype=float)
+    w = 1e-5 if weight is None else weight
+    q = returned_array(
+        imitation.closest_configuration(arm, target, **options), "closest_configuration", (7,)
+    )
+    outside = np.flatnonzero((q < arm.lower - 1e-9) | (q > arm.upper + 1e-9))
+    assert outside.size == 0, (
+        f"closest_configuration {where}: joint {outside[0] + 1} is {q[outside[0]]:.4f} rad, "
+        f"outside its limits [{arm.lower[outside[0]]:.4f}, {arm.upper[outside[0]]:.4f}]"
+    )
+
+    def cost(q):
+        x = arm.fk(q)[0] - target
+        return float(x @ x + w * np.sum((q - reference) ** 2))
+
+    mine = cost(q)
+    better, best = _grader_minimum(arm, target, reference, w, q)
+    error = float(np.linalg.norm(arm.fk(q)[0] - target))
+    # relative gap to the grader's minimum from the answer: the reference's at most 1.4e-8 on
+    # the five graded targets; without the posture term 5.8e-3 to 0.69 where the target is in
+    # reach, solved without the limits and clipped 1.0 where a limit is active (measured)
+    assert mine - best <= 1e-4 * mine + 1e-12, (
+        f"closest_configuration {where}: the grader, minimising the same metric from your "
+        f"configuration, found a lower cost within the limits ({best:.4g} against your "
+        f"{mine:.4g}; your hand is {1000 * error:.1f} mm from the target, the grader's "
+        f"{1000 * np.linalg.norm(arm.fk(better)[0] - target):.1f} mm). Check that the posture "
+        "term (with √w in the residual) is in what you minimise and that the joint limits are "
+        "bounds of the solver, not a clip of its answer"
+    )
+    return q
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(30)
+def test_closest_configuration_reaches_what_it_can(imitation):
+    """closest_configuration reaches a target in front and one behind the robot"""
+    arm = _arm()
+    for target, where in (((0.5, 0.1, 0.4), "in front"), ((-0.6, 0.0, 0.4), "behind the robot")):
+        q = _check_closest(imitation, target, f"for a target {where} {list(target)}")
+        error = float(np.linalg.norm(arm.fk(q)[0] - np.array(target)))
+        # the reference reaches both within 0.03 mm. Solved without the limits, the one behind
+        # bends joints 2 and 6 past their limits (backwards over the base), and that answer
+        # clipped to the limits ends 238 mm away (measured)
+        assert error < 1e-3, (
+            f"closest_configuration: the target {where} {list(target)} is within reach, and "
+            f"your hand ends {1000 * error:.1f} mm from it"
+        )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(30)
+def test_closest_configuration_out_of_reach(imitation):
+    """out of reach, closest_configuration is the closest compromise"""
+    arm = _arm()
+    target = np.array([1.5, 0.0, 0.5])
+    q = _check_closest(imitation, target, "for a target out of reach (1.5, 0, 0.5)")
+    error = float(np.linalg.norm(arm.fk(q)[0] - target))
+    _, best = _grader_minimum(arm, target, arm.home, 1e-5, arm.home)
+    # the reference ends 561.9 mm away, as the grader's own minimum from home
+    assert error <= np.sqrt(best) + 1e-3, (
+        f"closest_configuration: out of reach, your hand ends {1000 * error:.1f} mm from the "
+        f"target; the arm stretched towards it comes within {1000 * np.sqrt(best):.1f} mm"
+    )
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(30)
+def test_closest_configuration_with_a_posture(imitation):
+    """closest_configuration with a posture reference and another weight"""
+    arm = _arm()
+    posture = np.clip(
+        arm.home + np.array([0.5, -0.3, 0.4, 0.3, -0.5, 0.2, 0.6]), arm.lower, arm.upper
+    )
+    for target in ((0.3, -0.5, 0.2), (-0.3, -0.1, 0.1)):
+        _check_closest(
+            imitation,
+            target,
+            f"for {list(target)} with a posture reference",
+            posture=posture,
+            weight=1e-4,
+        )
