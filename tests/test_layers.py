@@ -27,6 +27,7 @@ LAYERS = (
             "labkit.reactive",
             "labkit.trajopt",
             "labkit.imitation",
+            "labkit.rl",
         ),
     ),
     ("viewing", ("labkit.viz",)),

@@ -1,0 +1,44 @@
+"""Reinforcement learning on MuJoCo (notebook 05): environments in dm_control's conventions,
+episodes as data, and rollouts over both cores.
+
+* :func:`make` — ``"cartpole/swingup"`` (dm_control's suite), ``"franka/reach"``
+  (:mod:`~labkit.rl.franka_reach`) and ``"quadruped/walk"`` (:mod:`~labkit.rl.quadruped_walk`),
+  each a ``dm_env.Environment``: seeded resets, ``dm_env`` time steps, action and observation
+  specs, an episode limit;
+* :func:`rollout` and :class:`Episode` — one episode of a policy, as arrays;
+* :class:`ParallelRollouts` — worker processes that evaluate batches of policy parameters
+  (:mod:`~labkit.rl.policies`: ``"linear"``, ``"fourier"``) and send back episodes or returns.
+
+The learners (REINFORCE, CEM, ARS) are the student's (``solutions/rl.py``).
+"""
+
+from labkit.rl import franka_reach, policies, quadruped_walk
+from labkit.rl.environments import ENVIRONMENTS, make
+from labkit.rl.policies import POLICIES, FourierPolicy, LinearPolicy, make_policy, parameter_shape
+from labkit.rl.rollouts import (
+    Episode,
+    ParallelRollouts,
+    flatten_observation,
+    observation_size,
+    reseed,
+    rollout,
+)
+
+__all__ = [
+    "ENVIRONMENTS",
+    "POLICIES",
+    "Episode",
+    "FourierPolicy",
+    "LinearPolicy",
+    "ParallelRollouts",
+    "flatten_observation",
+    "franka_reach",
+    "make",
+    "make_policy",
+    "observation_size",
+    "parameter_shape",
+    "policies",
+    "quadruped_walk",
+    "reseed",
+    "rollout",
+]

@@ -1,0 +1,196 @@
+"""The policy kinds a rollout worker rebuilds from a parameter array: ``"linear"``, ``"fourier"``.
+
+A worker process gets parameters (numbers), never a Python function of the caller: the
+kind's name, the parameter array and the observation normaliser's mean and standard
+deviation are enough to rebuild the same policy in any process. Both kinds act on the
+standardised observation z = (x − μ) / σ (the normaliser is the student's: ARS keeps a
+running μ, σ; without one, μ = 0 and σ = 1):
+
+* ``"linear"`` — a = W z + b: the policy of Augmented Random Search (Mania, Guy and Recht
+  2018) plus a bias b (m,);
+* ``"fourier"`` — a = W φ(z) + b, W (m, D), with D random Fourier features
+  φ(z) = √(2/D) cos(Ω z + c), Ω (D, n) Gaussian of standard deviation 1 / ``bandwidth`` and
+  c uniform in [0, 2π) (Rahimi and Recht 2007), drawn from ``feature_seed`` so that every
+  process draws the same ones. A linear policy cannot both swing the cartpole up and balance
+  it (ARS levels off near 340); a linear map of 64 such features reached ~560 in a prototype.
+
+The parameters of both are one matrix θ = [W | b], (m, n + 1) linear or (m, D + 1) fourier:
+the bias is its last column. Why a bias, which ARS's linear policy has not: subtracting the
+running mean μ moves the origin of the policy to the average state, and where the best
+action is zero at an unusual state (the Franka's hand on its target, to_target = 0, while
+the average to_target is ~0.17 m away) a map W z without b cannot give it. On
+``"franka/reach"`` the controller a = 2 J⁺(q_home) to_target, a linear map of the
+observation, ends within 2 cm of all 40 targets of seeds 0–39 (measured); on the
+normalised observation, W = G diag(σ), it needs b = G μ (G the gain on x).
+
+The action is whatever the map gives; :func:`labkit.rl.rollout` clips it to the action spec.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["POLICIES", "FourierPolicy", "LinearPolicy", "make_policy", "parameter_shape"]
+
+#: the policy kinds, by name
+POLICIES = ("linear", "fourier")
+#: default number of random Fourier features
+FEATURES = 64
+
+
+def _kind(kind: str) -> str:
+    if kind not in POLICIES:
+        raise ValueError(f"unknown policy kind {kind!r}; valid kinds: {', '.join(POLICIES)}")
+    return kind
+
+
+def _size(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def parameter_shape(
+    kind: str, observation_size: int, action_size: int, *, features: int = FEATURES
+) -> tuple[int, int]:
+    """Shape of the parameters θ = [W | b] of a ``kind`` policy: (m, n + 1) linear,
+    (m, D + 1) fourier (the bias b is the last column)."""
+    m, n = _size(action_size, "action_size"), _size(observation_size, "observation_size")
+    if _kind(kind) == "linear":
+        return (m, n + 1)
+    return (m, _size(features, "features") + 1)
+
+
+def _normaliser(mean, std, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """μ, σ as (n,) arrays (0 and 1 when None), σ > 0, or a ValueError."""
+    mean = np.zeros(n) if mean is None else np.asarray(mean, dtype=float)
+    std = np.ones(n) if std is None else np.asarray(std, dtype=float)
+    for name, array in (("mean", mean), ("std", std)):
+        if array.shape != (n,):
+            raise ValueError(
+                f"the observation {name} must have shape ({n},) (one per observation number), "
+                f"got shape {array.shape}"
+            )
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"the observation {name} must be finite, got {array}")
+    if np.any(std <= 0):
+        raise ValueError(
+            "the observation std must be positive; put 1 where an observation number has not "
+            f"varied yet (std 0), got {std}"
+        )
+    return mean, std
+
+
+def _weights(params, shape: tuple[int, int], kind: str) -> np.ndarray:
+    try:
+        array = np.array(params, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(
+            f"the {kind} policy's parameters must be numbers, got {params!r}"
+        ) from error
+    if array.shape == (shape[0] * shape[1],):
+        array = array.reshape(shape)
+    if array.shape != shape:
+        raise ValueError(
+            f"the {kind} policy's parameters must have shape {shape} (actions × "
+            f"({'observations' if kind == 'linear' else 'features'} + 1 bias)) or "
+            f"({shape[0] * shape[1]},) flat, got shape {array.shape}"
+        )
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"the {kind} policy's parameters must be finite")
+    return array
+
+
+def _observation(observation, n: int) -> np.ndarray:
+    x = np.asarray(observation, dtype=float)
+    if x.shape != (n,):
+        raise ValueError(f"the policy takes a flat observation of shape ({n},), got {x.shape}")
+    return x
+
+
+@dataclass(frozen=True, eq=False)
+class LinearPolicy:
+    """a = W (x − μ) / σ + b: ``params`` θ = [W | b] (m, n + 1), ``mean`` μ and ``std`` σ (n,)."""
+
+    params: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+
+    @property
+    def weights(self) -> np.ndarray:
+        """W (m, n)."""
+        return self.params[:, :-1]
+
+    @property
+    def bias(self) -> np.ndarray:
+        """b (m,)."""
+        return self.params[:, -1]
+
+    def __call__(self, observation) -> np.ndarray:
+        x = _observation(observation, len(self.mean))
+        return self.weights @ ((x - self.mean) / self.std) + self.bias
+
+
+@dataclass(frozen=True, eq=False)
+class FourierPolicy:
+    """a = W √(2/D) cos(Ω z + c) + b, z = (x − μ) / σ: ``params`` θ = [W | b] (m, D + 1),
+    ``frequencies`` Ω (D, n), ``phases`` c (D,), ``mean`` μ and ``std`` σ (n,)."""
+
+    params: np.ndarray
+    frequencies: np.ndarray
+    phases: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+
+    @property
+    def weights(self) -> np.ndarray:
+        """W (m, D)."""
+        return self.params[:, :-1]
+
+    @property
+    def bias(self) -> np.ndarray:
+        """b (m,)."""
+        return self.params[:, -1]
+
+    def features(self, observation) -> np.ndarray:
+        """φ(z) (D,) of a flat observation x (n,)."""
+        x = _observation(observation, len(self.mean))
+        z = (x - self.mean) / self.std
+        return np.sqrt(2.0 / len(self.phases)) * np.cos(self.frequencies @ z + self.phases)
+
+    def __call__(self, observation) -> np.ndarray:
+        return self.weights @ self.features(observation) + self.bias
+
+
+def make_policy(
+    kind: str,
+    params,
+    observation_size: int,
+    action_size: int,
+    *,
+    mean=None,
+    std=None,
+    features: int = FEATURES,
+    bandwidth: float = 1.0,
+    feature_seed: int = 0,
+) -> LinearPolicy | FourierPolicy:
+    """The ``kind`` policy with parameters ``params`` θ = [W | b] (shape
+    :func:`parameter_shape`, or flat).
+
+    ``mean``, ``std`` (n,): the observation normaliser (default 0 and 1). For ``"fourier"``:
+    ``features`` D, ``bandwidth`` (the kernel width in standardised units) and
+    ``feature_seed`` fix Ω and c.
+    """
+    shape = parameter_shape(kind, observation_size, action_size, features=features)
+    weights = _weights(params, shape, kind)
+    mean, std = _normaliser(mean, std, int(observation_size))
+    if kind == "linear":
+        return LinearPolicy(weights, mean, std)
+    if not np.isfinite(bandwidth) or bandwidth <= 0:
+        raise ValueError(f"bandwidth must be a positive number, got {bandwidth!r}")
+    rng = np.random.default_rng(feature_seed)
+    frequencies = rng.normal(0.0, 1.0 / bandwidth, (shape[1] - 1, int(observation_size)))
+    phases = rng.uniform(0.0, 2 * np.pi, shape[1] - 1)
+    return FourierPolicy(weights, frequencies, phases, mean, std)
