@@ -124,6 +124,23 @@ TOPICS: tuple[Topic, ...] = (
         ),
         benchmarks=("benchmarks/imitation.py",),
     ),
+    Topic(
+        "rl",
+        "05_reinforcement_learning",
+        library=(
+            "labkit.rl",
+            "labkit.rl.environments",
+            "labkit.rl.franka_reach",
+            "labkit.rl.quadruped_walk",
+            "labkit.rl.policies",
+            "labkit.rl.rollouts",
+            "labkit.rl.training",
+            "labkit.rl.search",
+            "labkit.rl.bandit",
+            "labkit.viz.rl",
+        ),
+        benchmarks=(),
+    ),
 )
 
 
