@@ -112,12 +112,15 @@ def test_reinforce_gradient_formula(rl):
         want = _grader_gradient(w, 0.7, episodes, 0.95, baseline)
         if not np.allclose(got, want, rtol=1e-7, atol=1e-9):
             other = _grader_gradient(w, 0.7, episodes, 0.95, not baseline)
-            hint = (
-                f"it is the estimate {'without' if baseline else 'with'} the baseline"
-                if np.allclose(got, other, rtol=1e-7, atol=1e-9)
-                else "check ∇ log π = (a − W x) xᵀ / σ², the reward-to-go G_t of each step, and "
-                "the average over episodes"
-            )
+            if np.allclose(got, other, rtol=1e-7, atol=1e-9):
+                hint = f"it is the estimate {'without' if baseline else 'with'} the baseline"
+            elif np.allclose(got, -want, rtol=1e-7, atol=1e-9):
+                hint = "the sign is flipped: the score of the action taken is (a − W x) xᵀ / σ²"
+            else:
+                hint = (
+                    "check ∇ log π = (a − W x) xᵀ / σ², the reward-to-go G_t of each step, and "
+                    "the average over episodes"
+                )
             raise AssertionError(
                 f"reinforce_gradient (baseline={baseline}, σ = 0.7, γ = 0.95, 6 episodes of 4 "
                 f"steps): got {fmt(got.ravel())}, expected {fmt(want.ravel())}: {hint}"
@@ -176,7 +179,7 @@ def _check_cem(rl, count: int, d: int, fraction: float, extra: float, seed: int)
     samples = rng.normal(size=(count, d))
     returns = rng.normal(size=count)
     result = rl.cem_update(samples, returns, fraction, extra)
-    assert isinstance(result, tuple) and len(result) == 2, (
+    assert isinstance(result, tuple | list) and len(result) == 2, (
         f"cem_update must return (mean, std), got {type(result).__name__}"
     )
     mean = returned_array(result[0], "cem_update's mean", (d,))
@@ -233,7 +236,8 @@ def _check_normaliser(rl, sizes, offset: float, seed: int) -> Normaliser:
         where = f"normaliser_update after batches of {list(sizes[: i + 1])} rows"
         assert state.count == len(data), f"{where}: count {state.count}, expected {len(data)}"
         assert np.allclose(state.mean, data.mean(axis=0), rtol=1e-10, atol=1e-9), (
-            f"{where}: mean {fmt(state.mean)}, the data's is {fmt(data.mean(axis=0))}"
+            f"{where}: mean {fmt(state.mean)}, the data's is {fmt(data.mean(axis=0))}: "
+            "μ = μ_a + δ n_b / n, the batch's weight is its share of all the rows seen"
         )
         variance = data.var(axis=0)
         assert np.allclose(state.variance, variance, rtol=1e-6, atol=1e-12), (
