@@ -28,6 +28,7 @@ LAYERS = (
             "labkit.trajopt",
             "labkit.imitation",
             "labkit.rl",
+            "labkit.cito",
         ),
     ),
     ("viewing", ("labkit.viz",)),

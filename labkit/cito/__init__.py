@@ -1,0 +1,19 @@
+"""Contact-implicit trajectory optimisation of the quadruped (notebook 06), the library part.
+
+- :mod:`~labkit.cito.model` — :class:`SrbModel`, the quadruped as one rigid body (mass,
+  inertia, the stand's feet), and the Z-Y-X rotations for numpy and CasADi;
+- :mod:`~labkit.cito.free_body` — the same body in MuJoCo, to check hand-written SRB dynamics
+  against a physics engine.
+"""
+
+from labkit.cito.free_body import free_body_model, free_body_response
+from labkit.cito.model import SrbModel, euler_rates, rotation, rotation_to_euler
+
+__all__ = [
+    "SrbModel",
+    "euler_rates",
+    "free_body_model",
+    "free_body_response",
+    "rotation",
+    "rotation_to_euler",
+]
