@@ -141,6 +141,17 @@ TOPICS: tuple[Topic, ...] = (
         ),
         benchmarks=(),
     ),
+    Topic(
+        "cito",
+        "06_contact_implicit",
+        library=(
+            "labkit.cito",
+            "labkit.cito.model",
+            "labkit.cito.algebra",
+            "labkit.cito.free_body",
+        ),
+        benchmarks=(),
+    ),
 )
 
 

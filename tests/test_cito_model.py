@@ -72,3 +72,26 @@ def test_errors_say_what_was_expected():
         SrbModel(1.0, -np.eye(3), np.zeros(3), np.zeros((4, 3)))
     with pytest.raises(ValueError, match=r"yaw, pitch, roll"):
         rotation([0.1, 0.2])
+
+
+def test_symbols_travel_and_evaluate_by_name():
+    """An SX pickles (to reach the student's worker) and comes back as a return value; the
+    expression evaluates at numbers by the names of its symbols."""
+    import pickle
+
+    from labkit.cito import algebra
+    from labkit.grading.wire import decode_value, encode_value
+
+    x = casadi.SX.sym("x", 3)
+    again = pickle.loads(pickle.dumps(x))
+    expression = algebra.concat(algebra.cross(again, [0.0, 0.0, 1.0]), casadi.sin(again[0]))
+    blobs: list[bytes] = []
+    back = decode_value(encode_value(expression, blobs), blobs)
+    assert isinstance(back, casadi.SX) and back.shape == (4, 1)
+    value = algebra.evaluate(back, {"x": [0.5, -1.0, 2.0]})
+    assert np.allclose(value, [*np.cross([0.5, -1.0, 2.0], [0, 0, 1]), np.sin(0.5)])
+    with pytest.raises(ValueError, match="which values lacks"):
+        algebra.evaluate(back, {"u": [1.0]})
+    # numpy inputs stay numpy
+    assert isinstance(algebra.concat(np.ones(2), [3.0]), np.ndarray)
+    assert np.allclose(algebra.solve(2 * np.eye(2), np.ones(2)), 0.5)
