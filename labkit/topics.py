@@ -149,6 +149,7 @@ TOPICS: tuple[Topic, ...] = (
             "labkit.cito.model",
             "labkit.cito.algebra",
             "labkit.cito.free_body",
+            "labkit.cito.hop",
         ),
         benchmarks=(),
     ),

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.cito import SrbModel, euler_rates, free_body_response, rotation, rotation_to_euler
+from labkit.cito import (
+    SrbModel,
+    euler_rates,
+    free_body_response,
+    hop,
+    rotation,
+    rotation_to_euler,
+)
 
 
 @pytest.fixture(scope="module")
@@ -95,3 +102,23 @@ def test_symbols_travel_and_evaluate_by_name():
     # numpy inputs stay numpy
     assert isinstance(algebra.concat(np.ones(2), [3.0]), np.ndarray)
     assert np.allclose(algebra.solve(2 * np.eye(2), np.ones(2)), 0.5)
+
+
+def test_the_stand_state_and_a_hop(srb):
+    stand = srb.stand_state(0.5)
+    assert stand.shape == (36,) and stand[2] == 0.5
+    assert np.allclose(stand[12:24].reshape(4, 3), [0.0, 0.0, 0.5] + srb.feet)
+
+    def euler(model, x, u, dt):  # the CoM alone, semi-implicit: no rotation in this hop
+        forces = u[:12].reshape(4, 3).sum(axis=0)
+        v = x[6:9] + dt * (forces / model.mass + model.gravity)
+        out = x.copy()
+        out[6:9], out[0:3] = v, x[0:3] + dt * v
+        return out
+
+    jump = hop(euler, srb, push=1.6, push_time=0.1, duration=0.3, dt=0.01)
+    assert jump.heights.shape == (31,) and jump.times[-1] == pytest.approx(0.3)
+    assert jump.heights.max() > 0.5 and jump.engine_heights.max() > 0.5
+    # the apex at 10 ms steps against MuJoCo's free body: within 5 mm (measured equal to 1e-15:
+    # both read the height at the same knots of the same constant-force phases)
+    assert jump.heights.max() == pytest.approx(jump.engine_heights.max(), abs=5e-3)

@@ -66,42 +66,36 @@ def is_symbolic(*values) -> bool:
     return any(type(v).__module__.startswith("casadi") for v in values)
 
 
-def _casadi():
-    return casadi
-
-
 def column(value):
     """``value`` as a column vector: a numpy (n,) array stays (n,), a CasADi matrix (n, 1)."""
     if is_symbolic(value):
-        return _casadi().vec(value)
+        return casadi.vec(value)
     return np.asarray(value, dtype=float).reshape(-1)
 
 
 def cross(a, b):
     """The cross product a × b of two 3-vectors."""
     if is_symbolic(a, b):
-        ca = _casadi()
-        return ca.cross(ca.vec(a), ca.vec(b))
+        return casadi.cross(casadi.vec(a), casadi.vec(b))
     return np.cross(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
 
 
 def dot(a, b):
     """The matrix product a b (a matrix times a vector or a matrix)."""
     if is_symbolic(a, b):
-        return _casadi().mtimes(a, b)
+        return casadi.mtimes(a, b)
     return np.asarray(a, dtype=float) @ np.asarray(b, dtype=float)
 
 
 def solve(a, b):
     """x with a x = b (a square, b a vector)."""
     if is_symbolic(a, b):
-        return _casadi().solve(a, b)
+        return casadi.solve(a, b)
     return np.linalg.solve(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
 
 
 def concat(*parts):
     """The vectors ``parts`` one after the other, as one vector."""
     if is_symbolic(*parts):
-        ca = _casadi()
-        return ca.vertcat(*[ca.vec(p) for p in parts])
+        return casadi.vertcat(*[casadi.vec(p) for p in parts])
     return np.concatenate([np.asarray(p, dtype=float).reshape(-1) for p in parts])

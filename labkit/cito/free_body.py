@@ -15,7 +15,7 @@ import numpy as np
 
 from labkit.cito.model import SrbModel, rotation, rotation_to_euler
 
-__all__ = ["free_body_model", "free_body_response"]
+__all__ = ["free_body_acceleration", "free_body_model", "free_body_response"]
 
 
 def free_body_model(model: SrbModel, timestep: float = 1e-3) -> mujoco.MjModel:
@@ -106,3 +106,13 @@ def free_body_response(
             mujoco.mj_applyFT(mj, data, force, np.zeros(3), world, 1, data.qfrc_applied)
         mujoco.mj_step(mj, data)
     return out
+
+
+def free_body_acceleration(
+    model: SrbModel, state, forces, points, step: float = 1e-6
+) -> np.ndarray:
+    """MuJoCo's rates (12,) ``[ċ, θ̇, c̈, ω̇]`` of the free body at ``state`` under ``forces``
+    (k, 3) at ``points`` (k, 3): the difference quotient of one RK4 step of ``step`` s (1 µs:
+    MuJoCo's acceleration to ~1e-5 relative)."""
+    path = free_body_response(model, state, forces, points, step, timestep=step)
+    return (path[1] - path[0]) / step

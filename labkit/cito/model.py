@@ -23,23 +23,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi
 import numpy as np
+
+from labkit.cito.algebra import is_symbolic
 
 __all__ = ["SrbModel", "euler_rates", "rotation", "rotation_to_euler"]
 
 
-def _symbolic(value) -> bool:
-    module = type(value).__module__
-    return module.startswith("casadi")
-
-
 def _backend(*values):
     """numpy, or casadi where any value is a CasADi object."""
-    if any(_symbolic(v) for v in values):
-        import casadi
-
-        return casadi
-    return np
+    return casadi if is_symbolic(*values) else np
 
 
 def _build(ops, rows):
@@ -49,7 +43,7 @@ def _build(ops, rows):
 
 
 def _angles(euler):
-    if _symbolic(euler):
+    if is_symbolic(euler):
         return euler[0], euler[1], euler[2]
     euler = np.asarray(euler, dtype=float)
     if euler.shape != (3,):
@@ -161,6 +155,12 @@ class SrbModel:
         """I_W = R I_B Rᵀ at the orientation ``euler`` (numpy or CasADi)."""
         r = rotation(euler)
         return r @ self.inertia @ r.T
+
+    def stand_state(self, height: float = 0.5) -> np.ndarray:
+        """The state (36,) of the body at rest, level, its CoM ``height`` m above the origin
+        and its feet where the stand puts them."""
+        centre = np.array([0.0, 0.0, float(height)])
+        return np.concatenate([centre, np.zeros(9), (centre + self.feet).ravel(), np.zeros(12)])
 
     @property
     def weight(self) -> float:

@@ -25,6 +25,7 @@ from labkit.imitation.reaching import (
     OBSERVATION_SIZE,
     Policy,
     ReachingTask,
+    _count,
     evaluate,
     expert_dataset,
     rollout,
@@ -134,7 +135,7 @@ def compounding_error(
     if not isinstance(task, ReachingTask):
         raise TypeError(f"task must be a ReachingTask, got {type(task).__name__}")
     own, expert = [], []
-    for _ in range(_count(episodes)):
+    for _ in range(_count(episodes, "episodes")):
         q0, goal = task.sample(rng)
         mine = rollout(task, policy, q0, goal)
         theirs = rollout(task, task.expert_policy, q0, goal)
@@ -142,12 +143,6 @@ def compounding_error(
         predicted = np.array([policy(o) for o in theirs.observations])
         expert.append(np.linalg.norm(predicted - theirs.expert_actions, axis=1))
     return CompoundingError(np.mean(own, axis=0), np.mean(expert, axis=0), len(own))
-
-
-def _count(value) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"episodes must be a positive integer, got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ import numpy as np
 
 from labkit.returns import register_return_type
 from labkit.rl.environments import make
-from labkit.rl.policies import POLICIES, make_policy
+from labkit.rl.policies import POLICIES, make_policy, parameter_shape
 from labkit.rl.rollouts import Episode, observation_size, rollout
 
 __all__ = ["Normaliser", "Training", "evaluate"]
@@ -130,8 +130,6 @@ class Training:
     def untrained(cls, environment: str, kind: str = "linear", **policy_options) -> Training:
         """θ = 0 on ``environment`` (the action is the policy's bias, zero): a policy to look at
         before any learning."""
-        from labkit.rl.policies import parameter_shape
-
         env = make(environment, seed=0)
         n, m = observation_size(env), int(env.action_spec().shape[0])
         shape = parameter_shape(

@@ -1,7 +1,7 @@
 """Graded tests of the CITO topic, part 1: the single-rigid-body dynamics and its time step.
 
 The grader has its own dynamics (explicit sums and an inverse inertia, written apart from the
-exercise), MuJoCo's free body with the same mass and inertia (labkit.cito.free_body_response:
+exercise), MuJoCo's free body with the same mass and inertia (labkit.cito.free_body_acceleration:
 its acceleration under the same forces at the same instant), and CasADi to evaluate the
 student's function on symbols. A test that needs another exercise checks that one first.
 """
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.cito import SrbModel, algebra, euler_rates, free_body_response, rotation
+from labkit.cito import SrbModel, algebra, euler_rates, free_body_acceleration, rotation
 from labkit.grading.checks import fmt, prerequisite, returned_array
 
 # Time limits are about 10x what the reference needs in the student worker on 2 shared cores,
@@ -150,10 +150,8 @@ def test_srb_dynamics_matches_mujocos_free_body(cito):
     u[12:24] = 0.0
     state = x[:12]
     forces, feet = u[:12].reshape(4, 3), x[12:24].reshape(4, 3)
-    step = 1e-6
-    mujoco = free_body_response(model, state, forces, feet, step, timestep=step)
-    # one RK4 step of 1 µs: the finite difference is MuJoCo's acceleration to ~1e-5 relative
-    engine = (mujoco[1] - mujoco[0]) / step
+    # one RK4 step of 1 µs: the difference quotient is MuJoCo's acceleration to ~1e-5 relative
+    engine = free_body_acceleration(model, state, forces, feet)
     got = returned_array(cito.srb_dynamics(model, x, u), "srb_dynamics", (36,))
     for name, block in (("c̈", slice(6, 9)), ("ω̇", slice(9, 12))):
         assert np.allclose(got[block], engine[block], rtol=1e-3, atol=1e-3), (
