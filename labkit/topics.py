@@ -150,6 +150,7 @@ TOPICS: tuple[Topic, ...] = (
             "labkit.cito.algebra",
             "labkit.cito.free_body",
             "labkit.cito.hop",
+            "labkit.cito.plan",
         ),
         benchmarks=(),
     ),
