@@ -125,3 +125,33 @@ def test_imitation_benchmark_runs() -> None:
     assert "100%" not in rows["GMR"], out  # GMR alone stalls at spurious equilibria
     assert "target: stable DS from 100 % of starts on every shape: 1/1 shapes (met)" in tail, out
     assert "SEDS (Khansari-Zadeh & Billard 2011)" in tail, out
+
+
+def test_cito_benchmark_runs() -> None:
+    """The small walk and box jump of the graded tests' size, discovery and refinement, their
+    residual columns and the split of the solve (no tracking: that is the notebook's)."""
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "cito.py"),
+            "--quick",
+            "--no-tracking",
+            "--tasks",
+            "walk",
+            "jump",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    out = result.stdout
+    rows = [line.split() for line in out.splitlines() if line.startswith(("walk ", "jump "))]
+    stages = {(row[0], row[1]) for row in rows}
+    assert {("walk", "discovery"), ("walk", "refinement"), ("jump", "refinement")} <= stages
+    for row in rows:
+        if row[1] == "refinement":
+            assert row[5] == "Solve_Succeeded", out
+            assert float(row[9]) < 0.1, out  # max f^N φ (N·m) after refinement; measured 0.015
+    assert "where the discovery solve goes" in out and "solver" in out, out

@@ -1,9 +1,13 @@
-"""Graded tests of the CITO topic, part 1: the single-rigid-body dynamics and its time step.
+"""Graded tests of the CITO topic: the single-rigid-body dynamics and its time step (part 1),
+the contact physics and the plans the optimiser finds with them (part 2).
 
 The grader has its own dynamics (explicit sums and an inverse inertia, written apart from the
 exercise), MuJoCo's free body with the same mass and inertia (labkit.cito.free_body_acceleration:
 its acceleration under the same forces at the same instant), and CasADi to evaluate the
-student's function on symbols. A test that needs another exercise checks that one first.
+student's function on symbols. For part 2 it has its own contact terms (vectorised numpy), and
+on every plan labkit.cito.discover / refine return with the student's functions it recomputes
+each constraint (labkit.cito.check_plan) with its own integrator. A test that needs another
+exercise checks that one first.
 """
 
 from __future__ import annotations
@@ -15,7 +19,18 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.cito import SrbModel, algebra, euler_rates, free_body_acceleration, rotation
+from labkit.cito import (
+    BigM,
+    SrbModel,
+    algebra,
+    check_plan,
+    discover,
+    euler_rates,
+    free_body_acceleration,
+    refine,
+    rotation,
+    walk,
+)
 from labkit.grading.checks import fmt, prerequisite, returned_array
 
 # Time limits are about 10x what the reference needs in the student worker on 2 shared cores,
@@ -167,6 +182,10 @@ def test_srb_dynamics_on_casadi_symbols(cito):
     """srb_dynamics builds a CasADi expression with the same values"""
     with prerequisite("srb_dynamics", "test_srb_dynamics"):
         _check_dynamics(cito, 0, count=1)
+    _check_dynamics_on_symbols(cito)
+
+
+def _check_dynamics_on_symbols(cito) -> None:
     model = _model()
     xs, us = casadi.SX.sym("x", 36), casadi.SX.sym("u", 24)
     try:
@@ -238,3 +257,394 @@ def test_srb_step(cito):
 def test_srb_step_other_step(cito):
     """srb_step with another dt and state"""
     _check_step(cito, 5, 0.02)
+
+
+# ---------------------------------------------------------------------------------------------
+# Part 2: the contact physics (one knot) and the plans the optimiser finds with it
+
+_BIG_M = BigM(force=600.0, gap=0.25, speed=3.0)
+
+
+def _random_knot(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x_next (36,), u (24,) and gaps (4,): forces with both signs of the tangential parts,
+    feet moving in all three directions."""
+    model = _model()
+    x, u = _random_state(rng, model)
+    u[0:12] = rng.uniform([-150, -150, 0], [150, 150, 300], size=(4, 3)).ravel()
+    gaps = rng.uniform(0.0, 0.1, size=4)
+    return x, u, gaps
+
+
+def _grader_invariant(x_next, u, gaps, weight=None, speed=None, gap=None) -> float:
+    normal = np.asarray(u)[0:12].reshape(4, 3)[:, 2] if weight is None else weight
+    velocity = np.asarray(x_next)[24:36].reshape(4, 3)[:, 0:2] if speed is None else speed
+    gap = np.asarray(gaps) ** 2 if gap is None else gap
+    return float(normal @ (gap + (velocity**2).sum(axis=1)))
+
+
+def _invariant_hint(x_next, u, gaps, got) -> str:
+    forces = np.asarray(u)[0:12].reshape(4, 3)
+    velocity = np.asarray(x_next)[24:36].reshape(4, 3)
+    normal = forces[:, 2]
+    guesses = (
+        (
+            _grader_invariant(x_next, u, gaps, weight=np.linalg.norm(forces[:, 0:2], axis=1)),
+            "it weights by the tangential force; the weight is the normal force f_i^N = u[3i + 2]",
+        ),
+        (
+            _grader_invariant(x_next, u, gaps, weight=forces[:, 0]),
+            "it weights by f^x = u[3i]; the weight is the normal force f_i^N = u[3i + 2]",
+        ),
+        (
+            _grader_invariant(x_next, u, gaps, gap=np.asarray(gaps)),
+            "the gap enters unsquared; the term is f^N (φ² + ‖v^T‖²)",
+        ),
+        (
+            _grader_invariant(x_next, u, gaps, speed=velocity),
+            "it counts the vertical foot speed; v^T is tangential, (ṙ_x, ṙ_y) only",
+        ),
+        (
+            _grader_invariant(x_next, u, gaps, speed=np.zeros((4, 2))),
+            "the tangential velocity term f^N ‖v^T‖² is missing",
+        ),
+        (
+            _grader_invariant(x_next, u, gaps, gap=np.zeros(4)),
+            "the gap term f^N φ² is missing",
+        ),
+        (
+            _grader_invariant(
+                x_next, u, gaps, speed=np.asarray(x_next)[12:24].reshape(4, 3)[:, 0:2]
+            ),
+            "it uses the feet's positions x_next[12 + 3i]; v^T is their velocity "
+            "x_next[24 + 3i], x_next[25 + 3i]",
+        ),
+        (float(np.sum(normal)) * 0.0, "it is zero: the normal forces must weight φ² + ‖v^T‖²"),
+    )
+    for value, hint in guesses:
+        if np.isclose(got, value, rtol=1e-7, atol=1e-9):
+            return ": " + hint
+    return ""
+
+
+def _check_invariant(cito, seed: int, count: int = 4) -> None:
+    rng = np.random.default_rng(seed)
+    for k in range(count):
+        x, u, gaps = _random_knot(rng)
+        got = returned_array(cito.contact_invariant_cost(x, u, gaps), "contact_invariant_cost", ())
+        want = _grader_invariant(x, u, gaps)
+        if not np.isclose(float(got), want, rtol=1e-7, atol=1e-9):
+            raise AssertionError(
+                f"contact_invariant_cost at the grader's knot {k} (seed {seed}) is "
+                f"{float(got):.6g}, the grader's Σ_i f_i^N (φ_i² + ‖v_i^T‖²) is {want:.6g}"
+                + _invariant_hint(x, u, gaps, float(got))
+            )
+
+
+def _on_symbols(function, name: str, arguments: dict, extra=()):
+    """``function`` called with CasADi symbols named like ``arguments`` (then ``extra``): its
+    values at the numbers of ``arguments``."""
+    symbols = [casadi.SX.sym(key, np.size(value)) for key, value in arguments.items()]
+    try:
+        expression = function(*symbols, *extra)
+    except Exception as error:  # noqa: BLE001 (any failure on symbols is the feedback)
+        raise AssertionError(
+            f"{name} on CasADi symbols raised {type(error).__name__}: {error}. Build it from "
+            "slices, arithmetic and labkit.cito.algebra.concat: numpy's functions do not take "
+            "symbols"
+        ) from None
+    if isinstance(expression, (int, float)):
+        expression = casadi.SX(expression)
+    if not isinstance(expression, casadi.SX):
+        raise AssertionError(
+            f"{name} on CasADi symbols must give an SX expression, got {type(expression).__name__}"
+        )
+    return algebra.evaluate(expression, arguments)
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_contact_invariant_cost(cito):
+    """contact_invariant_cost is Σ_i f_i^N (φ_i² + ‖v_i^T‖²)"""
+    _check_invariant(cito, 10)
+
+
+@pytest.mark.points(1)
+@pytest.mark.time_limit(20)
+def test_contact_invariant_cost_on_casadi_symbols(cito):
+    """contact_invariant_cost builds a CasADi expression with the same value"""
+    with prerequisite("contact_invariant_cost", "test_contact_invariant_cost"):
+        _check_invariant(cito, 10, count=1)
+    _check_invariant_on_symbols(cito)
+
+
+def _check_invariant_on_symbols(cito) -> None:
+    x, u, gaps = _random_knot(np.random.default_rng(11))
+    got = _on_symbols(
+        cito.contact_invariant_cost, "contact_invariant_cost", {"x": x, "u": u, "g": gaps}
+    )
+    assert np.allclose(got, _grader_invariant(x, u, gaps), rtol=1e-7, atol=1e-9), (
+        "contact_invariant_cost: on CasADi symbols the expression evaluates to another number "
+        "than on numbers"
+    )
+
+
+_PYRAMID_ROWS = ("μ f^N − f^x", "μ f^N + f^x", "μ f^N − f^y", "μ f^N + f^y")
+
+
+def _grader_pyramid(u, mu: float) -> np.ndarray:
+    forces = np.asarray(u)[0:12].reshape(4, 3)
+    tangential, normal = forces[:, 0:2], mu * forces[:, 2:3]
+    rows = np.empty((4, 2, 2))
+    rows[:, :, 0] = normal - tangential
+    rows[:, :, 1] = normal + tangential
+    return rows.reshape(4, 4).ravel()
+
+
+def _pyramid_hint(u, mu, got, want) -> str:
+    forces = np.asarray(u)[0:12].reshape(4, 3)
+    flipped = np.empty((4, 2, 2))
+    flipped[:, :, 0] = forces[:, 2:3] - mu * forces[:, 0:2]
+    flipped[:, :, 1] = forces[:, 2:3] + mu * forces[:, 0:2]
+    if np.allclose(got, flipped.ravel(), rtol=1e-7, atol=1e-9):
+        return (
+            ": μ multiplies the tangential force there; the pyramid is |f^T| ≤ μ f^N, μ on the "
+            "normal force's side"
+        )
+    if np.allclose(got, -want, rtol=1e-7, atol=1e-9):
+        return ": the rows have the wrong sign; they must be ≥ 0 where the force is inside"
+    if np.allclose(np.sort(got), np.sort(want), rtol=1e-7, atol=1e-9):
+        return ": the rows are right but in another order than the docstring's"
+    index = int(np.argmax(~np.isclose(got, want, rtol=1e-7, atol=1e-9)))
+    return (
+        f": the first wrong row is {index}, foot {index // 4}'s {_PYRAMID_ROWS[index % 4]} = "
+        f"{want[index]:.6g}, yours {got[index]:.6g}"
+    )
+
+
+def _check_pyramid(cito, seed: int, mu: float = 0.6) -> None:
+    x, u, _ = _random_knot(np.random.default_rng(seed))
+    got = returned_array(cito.friction_pyramid(u, mu), "friction_pyramid", (16,))
+    want = _grader_pyramid(u, mu)
+    if not np.allclose(got, want, rtol=1e-7, atol=1e-9):
+        raise AssertionError(
+            f"friction_pyramid(u, μ = {mu}) at the grader's forces (seed {seed}) is "
+            f"{fmt(got, 3)}, the grader's {fmt(want, 3)}" + _pyramid_hint(u, mu, got, want)
+        )
+    symbolic = _on_symbols(lambda us: cito.friction_pyramid(us, mu), "friction_pyramid", {"u": u})
+    assert np.allclose(symbolic, want, rtol=1e-7, atol=1e-9), (
+        "friction_pyramid: on CasADi symbols the rows evaluate to other numbers than on numbers"
+    )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(20)
+def test_friction_pyramid(cito):
+    """friction_pyramid gives the pyramid's 16 rows, ≥ 0 inside, for numbers and symbols"""
+    _check_pyramid(cito, 12)
+
+
+_COMPLEMENTARITY_ROWS = (
+    "M_f z − f^N",
+    "M_φ (1 − z) − φ",
+    "M_v (1 − z) − v^x",
+    "M_v (1 − z) + v^x",
+    "M_v (1 − z) − v^y",
+    "M_v (1 − z) + v^y",
+)
+
+
+def _grader_complementarity(x_next, u, z, gaps, big_m, contact=None) -> np.ndarray:
+    z = np.asarray(z, dtype=float)
+    contact = z if contact is None else contact
+    free = 1.0 - contact
+    normal = np.asarray(u)[0:12].reshape(4, 3)[:, 2]
+    velocity = np.asarray(x_next)[24:36].reshape(4, 3)
+    rows = np.column_stack(
+        [
+            big_m.force * contact - normal,
+            big_m.gap * free - np.asarray(gaps),
+            big_m.speed * free - velocity[:, 0],
+            big_m.speed * free + velocity[:, 0],
+            big_m.speed * free - velocity[:, 1],
+            big_m.speed * free + velocity[:, 1],
+        ]
+    )
+    return rows.ravel()
+
+
+def _check_complementarity(cito, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    x, u, gaps = _random_knot(rng)
+    x[24:36] = rng.normal(scale=1.0, size=12)
+    z = np.array([0.0, 1.0, 0.3, 0.8])
+    got = returned_array(cito.complementarity(x, u, z, gaps, _BIG_M), "complementarity", (24,))
+    want = _grader_complementarity(x, u, z, gaps, _BIG_M)
+    if not np.allclose(got, want, rtol=1e-7, atol=1e-9):
+        if np.allclose(got, _grader_complementarity(x, u, 1 - z, gaps, _BIG_M), rtol=1e-7):
+            hint = (
+                ": z and 1 − z are swapped. z_i = 1 is contact: the force may be up to M_f z, "
+                "the gap and the speeds must shrink with M (1 − z)"
+            )
+        elif np.allclose(np.sort(got), np.sort(want), rtol=1e-7, atol=1e-9):
+            hint = ": the rows are right but in another order than the docstring's"
+        else:
+            index = int(np.argmax(~np.isclose(got, want, rtol=1e-7, atol=1e-9)))
+            hint = (
+                f": the first wrong row is {index}, foot {index // 6}'s "
+                f"{_COMPLEMENTARITY_ROWS[index % 6]} = {want[index]:.6g}, yours {got[index]:.6g}"
+            )
+        raise AssertionError(
+            f"complementarity at the grader's knot (seed {seed}, z = {fmt(z, 2)}) differs from "
+            f"the grader's big-M rows" + hint
+        )
+    symbolic = _on_symbols(
+        lambda xs, us, zs, gs: cito.complementarity(xs, us, zs, gs, _BIG_M),
+        "complementarity",
+        {"x": x, "u": u, "z": z, "g": gaps},
+    )
+    assert np.allclose(symbolic, want, rtol=1e-7, atol=1e-9), (
+        "complementarity: on CasADi symbols the rows evaluate to other numbers than on numbers"
+    )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(20)
+def test_complementarity(cito):
+    """complementarity gives the 24 big-M rows, ≥ 0 where they hold, for numbers and symbols"""
+    _check_complementarity(cito, 13)
+
+
+# The plans. Measured (solutions, 2 shared cores): discovery of a 0.2-0.4 m walk in 1 s with
+# N = 10 takes 1.2-1.7 s and 160-275 IPOPT iterations, refinement 0.2-0.5 s (3 solves).
+
+_TOLERANCES = {
+    # name: (bound, unit, what it is); measured on the solutions' plans in brackets
+    "dynamics": (1e-5, "", "x(k + 1) − step(x(k), u(k)) under the grader's integrator"),  # 7e-7
+    "friction": (1e-2, "N", "|f^x| or |f^y| above μ f^N (the friction pyramid)"),  # 4e-6 N
+    "force_bounds": (1e-2, "N", "f^N outside 0 ≤ f^N ≤ f_max"),  # 5e-6 N
+    "penetration": (1e-5, "m", "a foot below the ground (φ < 0)"),  # 7e-9 m
+    "boxes": (1e-5, "m", "a foot outside its kinematic box"),  # 0
+    "terminal": (1e-5, "", "the terminal constraint A x(N) = b"),  # 1e-22
+}
+
+
+def _prerequisites(cito, refinement: bool = False) -> None:
+    with prerequisite("srb_step", "test_srb_step"):
+        _check_step(cito, 4, 0.05)
+    with prerequisite("srb_dynamics", "test_srb_dynamics_on_casadi_symbols"):
+        _check_dynamics_on_symbols(cito)
+    with prerequisite("friction_pyramid", "test_friction_pyramid"):
+        _check_pyramid(cito, 12)
+    # refinement starts from the student's discovery, so it needs the contact-invariant cost
+    with prerequisite("contact_invariant_cost", "test_contact_invariant_cost"):
+        _check_invariant(cito, 10, count=1)
+        _check_invariant_on_symbols(cito)
+    if refinement:
+        with prerequisite("complementarity", "test_complementarity"):
+            _check_complementarity(cito, 13)
+
+
+def _check_constraints(plan, task, stage: str) -> None:
+    report = check_plan(plan, task, _model(), _grader_step)
+    for name, (bound, unit, what) in _TOLERANCES.items():
+        value = getattr(report, name)
+        if value > bound:
+            raise AssertionError(
+                f"{stage} on '{task.name}': the plan breaks {what} by {value:.3g} {unit} at "
+                f"{report.describe(name)} (allowed {bound:g})"
+            )
+
+
+def _discover(cito, task):
+    solve = discover(
+        task, _model(), cito.srb_step, cito.contact_invariant_cost, cito.friction_pyramid
+    )
+    assert solve.success, (
+        f"discovery on '{task.name}' with your functions: IPOPT stopped with {solve.status} "
+        f"after {solve.iterations} iterations"
+    )
+    return solve
+
+
+def _discovery_checks(cito, task) -> None:
+    solve = _discover(cito, task)
+    _check_constraints(solve.plan, task, "discovery")
+    # the contact-invariant term keeps loaded feet on the ground and still: on these three
+    # tasks the solutions' discovered plans have max f^N φ 0.88-0.97 N·m and loaded feet
+    # sliding ≤ 0.003 m/s (1.02 N·m with a reordered but equal srb_step, cost and pyramid);
+    # with the term 0, 8.8-12.2 N·m and 0.12-0.55 m/s
+    report = check_plan(solve.plan, task, _model(), _grader_step)
+    assert report.sliding < 0.05, (
+        f"discovery on '{task.name}': a loaded foot slides at {report.sliding:.3g} m/s at "
+        f"{report.describe('sliding')}: the contact-invariant term should make a pushing foot "
+        "stand still"
+    )
+    assert report.complementarity < 3.0, (
+        f"discovery on '{task.name}': f^N·φ = {report.complementarity:.3g} N·m at "
+        f"{report.describe('complementarity')}, a foot pushes from the air (allowed 3 N·m): "
+        "the contact-invariant term should make a pushing foot touch the ground"
+    )
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(60)
+def test_discovery_meets_the_task(cito):
+    """motion discovery from the stand finds a plan that walks 0.3 m within every constraint"""
+    _prerequisites(cito)
+    _discovery_checks(cito, walk(_model(), 0.3, duration=1.0, knots=10))
+
+
+@pytest.mark.points(2)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(90)
+def test_discovery_other_tasks(cito):
+    """motion discovery on other distances and heights"""
+    _prerequisites(cito)
+    _discovery_checks(cito, walk(_model(), 0.2, duration=1.0, knots=10))
+    _discovery_checks(cito, walk(_model(), 0.4, duration=1.0, knots=10, height=0.48))
+
+
+def _refinement_checks(cito, task) -> None:
+    solve = _discover(cito, task)
+    refined = refine(
+        task,
+        _model(),
+        solve.plan,
+        cito.srb_step,
+        cito.friction_pyramid,
+        cito.complementarity,
+    )
+    assert refined.final.success, (
+        f"refinement on '{task.name}' with your functions: IPOPT stopped with "
+        f"{refined.final.status}"
+    )
+    _check_constraints(refined.plan, task, "refinement")
+    report = check_plan(refined.plan, task, _model(), _grader_step)
+    # measured on the solutions: max f^N φ 0.005-0.010 N·m, loaded feet slide ≤ 4.2e-4 m/s
+    assert report.complementarity < 0.1, (
+        f"refinement on '{task.name}': f^N·φ = {report.complementarity:.3g} N·m at "
+        f"{report.describe('complementarity')}: a foot pushes while in the air; the big-M "
+        "rows must allow force only where the gap is closed (allowed 0.1 N·m)"
+    )
+    assert report.sliding < 0.02, (
+        f"refinement on '{task.name}': a loaded foot slides at {report.sliding:.3g} m/s at "
+        f"{report.describe('sliding')}: the big-M speed rows must stop a foot that pushes "
+        "(allowed 0.02 m/s)"
+    )
+
+
+@pytest.mark.points(3)
+@pytest.mark.time_limit(60)
+def test_refinement_closes_the_gaps(cito):
+    """refinement of the discovered walk: complementarity f^N φ ≈ 0 within every constraint"""
+    _prerequisites(cito, refinement=True)
+    _refinement_checks(cito, walk(_model(), 0.3, duration=1.0, knots=10))
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(60)
+def test_refinement_other_task(cito):
+    """refinement on another distance and height"""
+    _prerequisites(cito, refinement=True)
+    _refinement_checks(cito, walk(_model(), 0.4, duration=1.0, knots=10, height=0.48))
