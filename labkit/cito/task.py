@@ -17,7 +17,7 @@ from the axis, each foot ``radius``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -184,16 +184,8 @@ def step_up(
     target[12:16] += top  # the feet's heights
     reference = np.array(base.reference)
     reference[:, 2] += top * np.linspace(0.0, 1.0, knots + 1)
-    return Task(
-        name=f"step up {top:g} m",
-        knots=knots,
-        dt=base.dt,
-        initial=base.initial,
-        terminal=base.terminal,
-        target=target,
-        reference=reference,
-        terrain=terrain,
-        mu=base.mu,
+    return replace(
+        base, name=f"step up {top:g} m", target=target, reference=reference, terrain=terrain
     )
 
 
@@ -211,7 +203,7 @@ def navigate(
     obstacle blocks the straight line to the goal (the CoM must pass it at y ≥ 0.2 m).
     Measured: an obstacle on the line of a left-right symmetric problem (y = 0 or −0.05)
     made IPOPT report a locally infeasible problem within 20-35 iterations: no gradient
-    says which side to take: the symmetry of the problem)."""
+    says which side to take."""
     goal = np.asarray(goal, dtype=float)
     if goal.shape != (3,):
         raise ValueError(f"goal must be (x, y, yaw), got shape {goal.shape}")
@@ -222,15 +214,11 @@ def navigate(
     reference = np.zeros((knots + 1, 12))
     reference[:, 0:3] = [goal[0], goal[1], base.initial[2]]
     reference[:, 3] = goal[2]
-    return Task(
+    return replace(
+        base,
         name=f"navigate to ({goal[0]:g}, {goal[1]:g}, {goal[2]:g})",
-        knots=knots,
-        dt=base.dt,
-        initial=base.initial,
-        terminal=base.terminal,
         target=target,
         reference=reference,
-        mu=base.mu,
         obstacles=np.array([obstacle], dtype=float),
         # measured: at the walk's weights (10) the goal-as-reference pulls the body to 2 m/s
         # and discovery leaves 150 N·m of f^N φ (feet pushing from the air); at 0.3, 19 N·m
