@@ -137,9 +137,11 @@ TOPICS: tuple[Topic, ...] = (
             "labkit.rl.training",
             "labkit.rl.search",
             "labkit.rl.bandit",
+            "labkit.rl.measures",
+            "labkit.rl.saved",
             "labkit.viz.rl",
         ),
-        benchmarks=(),
+        benchmarks=("benchmarks/rl.py",),
     ),
     Topic(
         "cito",

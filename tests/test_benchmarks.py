@@ -127,6 +127,34 @@ def test_imitation_benchmark_runs() -> None:
     assert "SEDS (Khansari-Zadeh & Billard 2011)" in tail, out
 
 
+def test_rl_benchmark_runs() -> None:
+    """Two ARS iterations of 4 directions on each task, their evaluations and the speed table
+    (the targets are not met in two iterations, and the table says so)."""
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "rl.py"), "--quick"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    out = result.stdout
+    assert "learner: solutions/rl.py's ars_step and normaliser_update" in out, out
+    table, _, speed = out.partition("speed, environment steps/s")
+    rows = {
+        line.split()[0]: line
+        for line in table.splitlines()
+        if line[:10].strip() in ("cartpole", "franka", "quadruped")
+        and "policy" not in line
+        and " no " in line
+    }
+    assert set(rows) == {"cartpole", "franka", "quadruped"}, out
+    assert "franka iteration 2: " in out and "% < 2 cm" in out, out
+    assert "/2 walk, mean" in out, out
+    for task in ("cartpole", "franka", "quadruped"):
+        assert any(line.startswith(task) for line in speed.splitlines()), out
+
+
 def test_cito_benchmark_runs() -> None:
     """The small walk and box jump of the graded tests' size, discovery and refinement, their
     residual columns and the split of the solve (no tracking: that is the notebook's)."""

@@ -287,7 +287,7 @@ def test_policies():
     # E‖φ‖² = 1 for √(2/D) cos features; 0.5 and 1.5 bound D = 32 draws (measured 1.01)
     assert phi.shape == (32,) and 0.5 < phi @ phi < 1.5
     with pytest.raises(ValueError, match="valid kinds: linear, fourier"):
-        make_policy("mlp", theta, 17, 7)
+        make_policy("tabular", theta, 17, 7)
     with pytest.raises(ValueError, match=r"shape \(7, 18\).*got shape \(17, 7\)"):
         make_policy("linear", weights.T, 17, 7)
     with pytest.raises(ValueError, match="std must be positive"):
@@ -331,7 +331,7 @@ def test_parallel_rollouts_errors():
     with pytest.raises(ValueError, match="valid names"):
         ParallelRollouts("franka/push", workers=0)
     with pytest.raises(ValueError, match="valid kinds"):
-        ParallelRollouts("franka/reach", workers=0, policy="mlp")
+        ParallelRollouts("franka/reach", workers=0, policy="tabular")
     with pytest.raises(ValueError, match="workers"):
         ParallelRollouts("franka/reach", workers=-1)
     pool = ParallelRollouts("franka/reach", workers=0)

@@ -7,14 +7,25 @@ episodes as data, and rollouts over both cores.
   specs, an episode limit;
 * :func:`rollout` and :class:`Episode` — one episode of a policy, as arrays;
 * :class:`ParallelRollouts` — worker processes that evaluate batches of policy parameters
-  (:mod:`~labkit.rl.policies`: ``"linear"``, ``"fourier"``) and send back episodes or returns.
+  (:mod:`~labkit.rl.policies`: ``"linear"``, ``"fourier"``, ``"mlp"``) and send back episodes
+  or returns;
+* :func:`trained` — the policies the package ships (:mod:`~labkit.rl.saved`: the benchmark's
+  runs for ``"franka/reach"`` and ``"quadruped/walk"``), and :mod:`~labkit.rl.measures`, the
+  benchmark's targets in the tasks' units (final distances, walking runs).
 
 The learners (REINFORCE, CEM, ARS) are the student's (``solutions/rl.py``).
 """
 
-from labkit.rl import franka_reach, policies, quadruped_walk
+from labkit.rl import franka_reach, measures, policies, quadruped_walk, saved
 from labkit.rl.environments import ENVIRONMENTS, make
-from labkit.rl.policies import POLICIES, FourierPolicy, LinearPolicy, make_policy, parameter_shape
+from labkit.rl.policies import (
+    POLICIES,
+    FourierPolicy,
+    LinearPolicy,
+    MlpPolicy,
+    make_policy,
+    parameter_shape,
+)
 from labkit.rl.rollouts import (
     Episode,
     ParallelRollouts,
@@ -23,6 +34,7 @@ from labkit.rl.rollouts import (
     reseed,
     rollout,
 )
+from labkit.rl.saved import trained
 
 __all__ = [
     "ENVIRONMENTS",
@@ -30,15 +42,19 @@ __all__ = [
     "Episode",
     "FourierPolicy",
     "LinearPolicy",
+    "MlpPolicy",
     "ParallelRollouts",
     "flatten_observation",
     "franka_reach",
     "make",
     "make_policy",
+    "measures",
     "observation_size",
     "parameter_shape",
     "policies",
     "quadruped_walk",
     "reseed",
     "rollout",
+    "saved",
+    "trained",
 ]

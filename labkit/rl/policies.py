@@ -1,4 +1,5 @@
-"""The policy kinds a rollout worker rebuilds from a parameter array: ``"linear"``, ``"fourier"``.
+"""The policy kinds a rollout worker rebuilds from a parameter array: ``"linear"``, ``"fourier"``,
+``"mlp"``.
 
 A worker process gets parameters (numbers), never a Python function of the caller: the
 kind's name, the parameter array and the observation normaliser's mean and standard
@@ -12,10 +13,19 @@ running μ, σ; without one, μ = 0 and σ = 1):
   φ(z) = √(2/D) cos(Ω z + c), Ω (D, n) Gaussian of standard deviation 1 / ``bandwidth`` and
   c uniform in [0, 2π) (Rahimi and Recht 2007), drawn from ``feature_seed`` so that every
   process draws the same ones. A linear policy cannot both swing the cartpole up and balance
-  it (ARS levels off near 340); a linear map of 64 such features reached ~560 in a prototype.
+  it (ARS levels off near 340); a linear map of 64 such features reached ~560 in a prototype;
+* ``"mlp"`` — a two-layer tanh network a = W₂ tanh((Ω + W₁) z + c + b₁) + b₂ with H = ``features``
+  hidden units: Ω (H, n) Gaussian of standard deviation 1 / (``bandwidth`` √n) and c uniform in
+  [−1, 1) are the network's fixed random initialisation (from ``feature_seed``), W₁, b₁ what is
+  learnt on top of it. Why the fixed part: random search starts from θ = 0, and a network
+  whose weights are all zero answers θ ± νδ alike (its output is a product of the two
+  layers' perturbations, even in ν), so ARS would never leave it; with Ω, θ = 0 is a random
+  network with a zero output layer, the usual start, and the learnt first layer moves its
+  features.
 
-The parameters of both are one matrix θ = [W | b], (m, n + 1) linear or (m, D + 1) fourier:
-the bias is its last column. Why a bias, which ARS's linear policy has not: subtracting the
+The parameters of the first two are one matrix θ = [W | b], (m, n + 1) linear or (m, D + 1)
+fourier: the bias is its last column. Those of ``"mlp"`` are one flat row (1, P),
+θ = [W₁ | b₁ | W₂ | b₂] raveled, P = H (n + 1) + m (H + 1). Why a bias, which ARS's linear policy has not: subtracting the
 running mean μ moves the origin of the policy to the average state, and where the best
 action is zero at an unusual state (the Franka's hand on its target, to_target = 0, while
 the average to_target is ~0.17 m away) a map W z without b cannot give it. On
@@ -32,10 +42,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["POLICIES", "FourierPolicy", "LinearPolicy", "make_policy", "parameter_shape"]
+__all__ = [
+    "POLICIES",
+    "FourierPolicy",
+    "LinearPolicy",
+    "MlpPolicy",
+    "make_policy",
+    "parameter_shape",
+]
 
 #: the policy kinds, by name
-POLICIES = ("linear", "fourier")
+POLICIES = ("linear", "fourier", "mlp")
 #: default number of random Fourier features
 FEATURES = 64
 
@@ -56,10 +73,13 @@ def parameter_shape(
     kind: str, observation_size: int, action_size: int, *, features: int = FEATURES
 ) -> tuple[int, int]:
     """Shape of the parameters θ = [W | b] of a ``kind`` policy: (m, n + 1) linear,
-    (m, D + 1) fourier (the bias b is the last column)."""
+    (m, D + 1) fourier (the bias b is the last column); (1, H (n + 1) + m (H + 1)) mlp."""
     m, n = _size(action_size, "action_size"), _size(observation_size, "observation_size")
     if _kind(kind) == "linear":
         return (m, n + 1)
+    if kind == "mlp":
+        hidden = _size(features, "features")
+        return (1, hidden * (n + 1) + m * (hidden + 1))
     return (m, _size(features, "features") + 1)
 
 
@@ -93,9 +113,13 @@ def _weights(params, shape: tuple[int, int], kind: str) -> np.ndarray:
     if array.shape == (shape[0] * shape[1],):
         array = array.reshape(shape)
     if array.shape != shape:
+        what = {
+            "linear": "actions × (observations + 1 bias)",
+            "fourier": "actions × (features + 1 bias)",
+            "mlp": "one row [W1 | b1 | W2 | b2]",
+        }[kind]
         raise ValueError(
-            f"the {kind} policy's parameters must have shape {shape} (actions × "
-            f"({'observations' if kind == 'linear' else 'features'} + 1 bias)) or "
+            f"the {kind} policy's parameters must have shape {shape} ({what}) or "
             f"({shape[0] * shape[1]},) flat, got shape {array.shape}"
         )
     if not np.all(np.isfinite(array)):
@@ -164,6 +188,46 @@ class FourierPolicy:
         return self.weights @ self.features(observation) + self.bias
 
 
+@dataclass(frozen=True, eq=False)
+class MlpPolicy:
+    """a = W₂ tanh((Ω + W₁) z + c + b₁) + b₂, z = (x − μ) / σ: ``params`` θ (1, P) =
+    [W₁ (H, n) | b₁ (H,) | W₂ (m, H) | b₂ (m,)] raveled, ``frequencies`` Ω (H, n) and
+    ``phases`` c (H,) the fixed initialisation, ``mean`` μ and ``std`` σ (n,)."""
+
+    params: np.ndarray
+    frequencies: np.ndarray
+    phases: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+
+    def __post_init__(self):
+        # unpacked once: a policy is called every step
+        object.__setattr__(self, "_layers", self._unpack())
+
+    def layers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(Ω + W₁, c + b₁, W₂, b₂): the network's weights."""
+        return self._layers
+
+    def _unpack(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        hidden, n = self.frequencies.shape
+        flat = self.params.ravel()
+        w1 = flat[: hidden * n].reshape(hidden, n)
+        b1 = flat[hidden * n : hidden * (n + 1)]
+        rest = flat[hidden * (n + 1) :]
+        m = len(rest) // (hidden + 1)
+        return (
+            self.frequencies + w1,
+            self.phases + b1,
+            rest[: m * hidden].reshape(m, hidden),
+            rest[m * hidden :],
+        )
+
+    def __call__(self, observation) -> np.ndarray:
+        x = _observation(observation, len(self.mean))
+        w1, b1, w2, b2 = self._layers
+        return w2 @ np.tanh(w1 @ ((x - self.mean) / self.std) + b1) + b2
+
+
 def make_policy(
     kind: str,
     params,
@@ -175,13 +239,14 @@ def make_policy(
     features: int = FEATURES,
     bandwidth: float = 1.0,
     feature_seed: int = 0,
-) -> LinearPolicy | FourierPolicy:
+) -> LinearPolicy | FourierPolicy | MlpPolicy:
     """The ``kind`` policy with parameters ``params`` θ = [W | b] (shape
     :func:`parameter_shape`, or flat).
 
     ``mean``, ``std`` (n,): the observation normaliser (default 0 and 1). For ``"fourier"``:
     ``features`` D, ``bandwidth`` (the kernel width in standardised units) and
-    ``feature_seed`` fix Ω and c.
+    ``feature_seed`` fix Ω and c; for ``"mlp"`` the same three give the hidden units H and
+    the fixed initialisation Ω, c of the first layer.
     """
     shape = parameter_shape(kind, observation_size, action_size, features=features)
     weights = _weights(params, shape, kind)
@@ -191,6 +256,12 @@ def make_policy(
     if not np.isfinite(bandwidth) or bandwidth <= 0:
         raise ValueError(f"bandwidth must be a positive number, got {bandwidth!r}")
     rng = np.random.default_rng(feature_seed)
+    if kind == "mlp":
+        hidden = int(features)
+        scale = 1.0 / (bandwidth * np.sqrt(observation_size))
+        frequencies = rng.normal(0.0, scale, (hidden, int(observation_size)))
+        phases = rng.uniform(-1.0, 1.0, hidden)
+        return MlpPolicy(weights, frequencies, phases, mean, std)
     frequencies = rng.normal(0.0, 1.0 / bandwidth, (shape[1] - 1, int(observation_size)))
     phases = rng.uniform(0.0, 2 * np.pi, shape[1] - 1)
     return FourierPolicy(weights, frequencies, phases, mean, std)

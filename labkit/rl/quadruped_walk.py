@@ -46,6 +46,7 @@ __all__ = [
     "ACTION_COST",
     "COMMAND",
     "CONTROL_TIMESTEP",
+    "DIVE",
     "FALL_HEIGHT",
     "FALL_PENALTY",
     "FALL_UPRIGHT",
@@ -81,6 +82,11 @@ FALL_UPRIGHT = 0.5
 GAIT_FREQUENCY = 1.5
 #: half-width (rad) of the uniform noise on the stand pose at the start of an episode
 START_NOISE = 0.05
+#: a fixed residual that tips the robot onto its nose: the front hips (HFE) +0.5 rad and knees
+#: (KFE) −0.5 rad, the hind hips +0.5 rad. From seed 0 it falls after 0.58 s, the base 0.5 m
+#: forward, and the episode earns +24 without the fall penalty, −26 with it (measured): the
+#: failure mode a reward without the penalty teaches
+DIVE = np.array([0, 0.5, -0.5, 0, 0.5, -0.5, 0, 0.5, 0, 0, 0.5, 0])
 
 
 def _model_xml() -> str:

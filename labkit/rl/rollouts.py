@@ -294,7 +294,8 @@ class ParallelRollouts:
 
     ``workers=0`` rolls out in this process (no worker; for debugging and for one core).
     ``policy_options`` go to :func:`~labkit.rl.policies.make_policy` (``features``,
-    ``bandwidth``, ``feature_seed`` of ``"fourier"``); ``max_steps`` cuts every episode.
+    ``bandwidth``, ``feature_seed`` of ``"fourier"`` and ``"mlp"``); ``max_steps`` cuts every
+    episode.
     :attr:`steps_taken` counts the environment steps of all episodes so far.
     """
 

@@ -139,6 +139,21 @@ class Training:
             environment, kind, np.zeros(shape), Normaliser.empty(n), np.zeros(0), 0, policy_options
         )
 
+    @classmethod
+    def constant(cls, environment: str, action) -> Training:
+        """The linear policy that always answers ``action`` (θ = [0 | action]): a fixed
+        behaviour to measure a reward on (the quadruped's dive, a held pose)."""
+        env = make(environment, seed=0)
+        n, m = observation_size(env), int(env.action_spec().shape[0])
+        action = np.asarray(action, dtype=float)
+        if action.shape != (m,) or not np.all(np.isfinite(action)):
+            raise ValueError(
+                f"{environment} takes a finite action of shape ({m},), got shape {action.shape}"
+            )
+        params = np.zeros(parameter_shape("linear", n, m))
+        params[:, -1] = action
+        return cls(environment, "linear", params, Normaliser.empty(n), np.zeros(0), 0)
+
     def policy(self, observation_size: int, action_size: int):
         """The trained policy as a function of the flat observation."""
         return make_policy(

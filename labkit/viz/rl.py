@@ -17,7 +17,7 @@ from matplotlib.axes import Axes
 from labkit.rl.environments import make
 from labkit.rl.rollouts import flatten_observation, observation_size, reseed
 from labkit.rl.training import Training
-from labkit.viz.cameras import Camera
+from labkit.viz.cameras import WORKSPACE_CAMERA, Camera, look_at
 
 __all__ = ["episode_video", "plot_curves"]
 
@@ -54,8 +54,10 @@ def episode_video(
     **env_options,
 ) -> np.ndarray:
     """Frames (N, height, width, 3) of the episode of ``training``'s policy from ``seed``,
-    played in real time (the environment's control step between rows). The cartpole is seen
-    by its ``"fixed"`` camera unless ``camera`` says otherwise."""
+    played in real time (the environment's control step between rows). Unless ``camera`` says
+    otherwise the cartpole is seen by its ``"fixed"`` camera, the Franka from the front left
+    of its workspace (:data:`labkit.viz.cameras.WORKSPACE_CAMERA`) and the quadruped by the
+    free camera that follows it."""
     from labkit.viz.render import render_trajectory
 
     if not isinstance(training, Training):
@@ -73,6 +75,8 @@ def episode_video(
         rows.append(physics.data.qpos.copy())
     if camera is None and training.environment == "cartpole/swingup":
         camera = "fixed"
+    elif camera is None and training.environment == "franka/reach":
+        camera = look_at(*WORKSPACE_CAMERA)
     return render_trajectory(
         physics.model.ptr,
         np.array(rows),

@@ -326,11 +326,15 @@ def test_ars_step_other_sizes(rl):
     _check_ars_step(rl, (3, 5), 16, 8, 2)
 
 
-def _check_ars_run(rl, seed: int, directions: int, top: int) -> None:
+def _ars_prerequisites(rl) -> None:
     with prerequisite("ars_step", "test_ars_step"):
         _check_ars_step(rl, (2, 3), 6, 3, 0)
     with prerequisite("normaliser_update", "test_normaliser_update"):
         _check_normaliser(rl, (1, 5), 0.0, 0)
+
+
+def _check_ars_run(rl, seed: int, directions: int, top: int) -> None:
+    _ars_prerequisites(rl)
     options = {"time_limit": 2.0}
     run = rl.ars(
         "cartpole/swingup",
@@ -387,3 +391,48 @@ def test_ars_learns_to_swing_the_cartpole(rl):
 def test_ars_other_settings(rl):
     """ARS with another seed and six directions"""
     _check_ars_run(rl, 5, 6, 3)
+
+
+def _check_ars_reaches(rl, seed: int) -> None:
+    _ars_prerequisites(rl)
+    options = {"time_limit": 1.0}
+    run = rl.ars(
+        "franka/reach",
+        40,
+        np.random.default_rng(seed),
+        directions=8,
+        top=4,
+        step_size=0.1,
+        noise=0.05,
+        env_options=options,
+        workers=0,
+    )
+    assert isinstance(run, Training), f"ars must return a labkit.rl.training.Training, got {run!r}"
+    untrained = Training.untrained("franka/reach", "linear")
+    before = np.mean([e.total_return for e in evaluate(untrained, range(100, 105), **options)])
+    after = np.mean([e.total_return for e in evaluate(run, range(100, 105), **options)])
+    # the grader's 5 held-out targets (1 s episodes): θ = 0 returns -5.16; after 40
+    # iterations of the reference, seeds 0-9: -3.08 -2.69 -3.73 -3.92 -3.58 -3.99 -4.06
+    # -4.47 -2.99 -3.00 (worst -4.47); ars_step the wrong way round, seeds 0-2: -11.7 to -15.9
+    assert after >= -4.8, (
+        f"ars (40 iterations, 8 directions, seed {seed}) on Franka reach: the grader's own "
+        f"episodes with your policy return {after:.2f} on average (curve {fmt(run.curve)}), "
+        f"the untrained policy {before:.2f}; ARS should bring the hand closer, to at least "
+        "-4.8. Check that θ moves towards the better of θ ± νδ and that the observations are "
+        "normalised with the running mean and std"
+    )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(90)
+def test_ars_brings_the_franka_hand_closer(rl):
+    """forty short iterations of ARS on Franka reach raise the return on held-out targets"""
+    _check_ars_reaches(rl, 0)
+
+
+@pytest.mark.points(1)
+@pytest.mark.visibility("hidden")
+@pytest.mark.time_limit(90)
+def test_ars_franka_other_seed(rl):
+    """ARS on Franka reach with another seed"""
+    _check_ars_reaches(rl, 3)
