@@ -14,7 +14,9 @@ target is met or ``--budget`` seconds of wall-clock have passed:
 
 The loop is the exercise's ``ars`` with one change: each direction may be scored on several
 episodes (``episodes``; the returns are averaged over E seeds shared by all candidates of the
-iteration), and the step size may decay, α_k = α / (1 + k / ``decay``). One target per
+iteration), the step size may decay, α_k = α / (1 + k / ``decay``), and the training episodes
+may be cut at ``train_steps`` (the evaluations are always on whole episodes, on a second pool
+of workers). One target per
 iteration is not enough for the Franka (a direction that helps on one target says little
 about the next; the sizing before this benchmark needed E = 4), and the quadruped with E = 1
 walked but kept falling now and then (19/20 runs at best in 300 s). So the benchmark runs its own
@@ -42,15 +44,17 @@ depend on the load):
 
     task       policy                         met  iter    steps  wall s  CPU s  value
     cartpole   mlp 32, top 4, α 0.05, ν 0.1    no    98    3.14M     240    313  best 503 (it. 35)
+    cartpole   the same, α 0.2, ν 0.4, cut 500 no    88    1.41M     184    181  best 561 (it. 55)
     franka     linear, E 4, α decay 100       yes    70     538k     146    232  95 % < 2 cm
     quadruped  linear + clock, E 2            yes    90    1.17M     195    270  20/20, 1.38 m/s
 
-(``--budget 240`` for the cartpole, 300 for the others.) A full run at the default budget of
+(``--budget 240`` for the cartpole, 300 for the others; the second cartpole row, the default
+now, 180 s at a load average of 4–5.) A full run at the default budget of
 180 s, after the others, stopped all three short: the Franka at iteration 69 (82 %, one
 evaluation before the one that met the target), the quadruped at 85 (18/20), the cartpole at
 57 (best 503). So the 3-minute target is met by the Franka on this loaded machine and missed
 by 15 s by the quadruped; the cartpole's 800 is **not met** by any setting tried (SETUPS'
-comment lists them: 370–503 in 4 minutes): ARS learns the swing and a pole that spins
+comment lists them: 230–561 in 3–4 minutes): ARS learns the swing and a pole that spins
 through the top (~0.35 reward per step), not the catch that holds it there.
 
 Speed (two runs, environment steps/s, one loop / 2 workers): cartpole 8.5k–10k / 7.9k–16.6k,
@@ -65,7 +69,7 @@ of 1 ms) and the quadruped (73–74 %); for the cartpole dm_control's Python (th
 episodes themselves.
 
 Usage: python benchmarks/rl.py [--task all|cartpole|franka|quadruped|speed] [--seed 0]
-       [--budget 180] [--save DIR] [--quick]
+       [--budget 180] [--save DIR] [--quick] [--policy ... --train-steps N: sizing overrides]
 """
 
 from __future__ import annotations
@@ -128,19 +132,28 @@ class Setup:
 
 
 SETUPS = {
-    # the best of the sizing (seed 0, 240 s each, 2 shared cores, best evaluation): this, 503
-    # at iteration 35 (then 260-450); the same with decay 50, 412; with N 32, top 8, 312 (34
-    # iterations); mlp 32 at α 0.03, ν 0.05, top 8, 440; fourier 256 (bandwidth 2, α 0.1,
-    # ν 0.05, decay 100), 370; before this benchmark fourier 256 (bandwidth 1, α 0.02,
-    # ν 0.03) ~480 in 3 min, 511 in 6. None came near 800: the pole learns to spin through
-    # the top (~0.35 per step), not to stay there
+    # the best of the sizing (seed 0, best evaluation, 2 cores shared at a load average of
+    # 3.5-5, so 0.6-1.7M training steps in 180 s): this (ν 0.4, α 0.2, training episodes cut
+    # at 500 steps, evaluated on whole ones), 561 at iteration 55 (880k steps; then 230-410),
+    # 1.41M steps in 184 s; the same on whole episodes, 445 at iteration 25 (800k steps; 960k
+    # in 184 s); ν 0.2, α 0.1, cut 500, 497 (1.74M steps, 181 s); ν 0.3, α 0.15,
+    # cut 500, 425 (864k, 182 s); ν 0.4, α 0.2, decay 50, cut 500, 230 (640k steps in 183 s
+    # at load 5, as undecided as the others at that count); ν 0.1, α 0.05 whole episodes (the
+    # default before), 503 at iteration 35 in 240 s (3.14M steps), cut at 300 steps 428
+    # (1.32M, 180 s); mlp 64, top 8, α 0.03, ν 0.03, 340 (800k, 187 s), with ν 0.05 and cut
+    # 500, 396 (1.62M, 181 s). Earlier, 240 s each: ν 0.1 with decay 50, 412; N 32, top 8,
+    # 312; α 0.03, ν 0.05, top 8, 440; fourier 256 (bandwidth 2, α 0.1, ν 0.05, decay 100),
+    # 370; before this benchmark fourier 256 (bandwidth 1, α 0.02, ν 0.03) ~480 in 3 min, 511
+    # in 6. None came near 800: the pole learns to spin through the top (~0.35 per step), not
+    # to stay there; the larger noise finds the catch now and then but does not keep it
     "cartpole": Setup(
         "cartpole/swingup",
         "mlp",
         16,
         4,
-        0.05,
-        0.1,
+        0.2,
+        0.4,
+        train_steps=500,
         policy_options={"features": 32},
         target="mean return >= 800 over 10 episodes",
         file="cartpole_swingup.npz",
