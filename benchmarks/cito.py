@@ -75,7 +75,16 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))  # `solutions` is not an installed package
 
 import solutions.cito as reference  # noqa: E402
-from labkit.cito import SrbModel, check_plan, discover, navigate, refine, step_up, walk  # noqa: E402
+from labkit.cito import (  # noqa: E402
+    SrbModel,
+    check_plan,
+    discover,
+    navigate,
+    refine,
+    step_up,
+    track,
+    walk,
+)
 
 
 def tracked_walk(model: SrbModel, distance=1.0, *, duration=3.0, knots=24):
@@ -105,11 +114,6 @@ def tasks(model: SrbModel, quick: bool) -> dict:
     }
 
 
-def schedule(plan) -> str:
-    """Feet on the ground per interval, as digits: '4432…'."""
-    return "".join(str(n) for n in plan.contacts(5.0).sum(axis=1))
-
-
 def run(name, task, model, repeats: int, tracking: bool) -> dict:
     best = None
     for _ in range(repeats):
@@ -137,12 +141,7 @@ def run(name, task, model, repeats: int, tracking: bool) -> dict:
         plan = best[stage].plan
         best[f"{stage}_check"] = check_plan(plan, task, model, reference.srb_step)
     if tracking:
-        try:
-            from labkit.cito import tracking as follow
-
-            best["tracking"] = follow.track(best["refined"].plan)
-        except Exception as error:  # noqa: BLE001 (the tracker is reported, not required)
-            best["tracking"] = error
+        best["tracking"] = track(best["refined"].plan)
     return best
 
 
@@ -182,7 +181,7 @@ def main(argv=None) -> int:
             print(
                 f"{name:<12} {stage:<10} {solve.build_seconds:7.2f} {seconds:7.2f} {iters:>10} "
                 f"{solve.status[:16]:<16} {check.dynamics:8.1e} {worst_other(check):8.1e} "
-                f"{check.terminal:8.1e} {check.complementarity:10.3g}  {schedule(solve.plan)}"
+                f"{check.terminal:8.1e} {check.complementarity:10.3g}  {solve.plan.schedule()}"
             )
         print(f"{name:<12} total (discovery + refinement, wall) {row['total']:.2f} s")
     print("\nwhere the discovery solve goes (IPOPT's timers, % of the solve)")
@@ -199,9 +198,6 @@ def main(argv=None) -> int:
         print("\ntracking the refined plans on the 12-joint quadruped (flat ground)")
         for name, row in results.items():
             result = row["tracking"]
-            if isinstance(result, Exception):
-                print(f"{name:<12} tracker failed: {type(result).__name__}: {result}")
-                continue
             note = "" if name.startswith("walk") else " (planned over terrain the simulation lacks)"
             print(
                 f"{name:<12} {'success' if result.success else 'failure'}: {result.verdict}; "

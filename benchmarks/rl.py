@@ -97,7 +97,7 @@ from labkit.rl import (  # noqa: E402
     parameter_shape,
     rollout,
 )
-from labkit.rl.measures import walk_runs  # noqa: E402
+from labkit.rl.measures import final_distances, walk_runs  # noqa: E402
 from labkit.rl.saved import save_training  # noqa: E402
 from labkit.rl.training import Normaliser, Training  # noqa: E402
 from labkit.submission import exercise  # noqa: E402
@@ -242,7 +242,7 @@ def evaluate(task: str, pool: ParallelRollouts, training: Training, quick: bool)
         if task == "franka":
             seeds = seeds[: 4 if quick else 40]
             episodes = pool.evaluate([training.params] * len(seeds), seeds, mean=mean, std=std)
-            distances = np.array([-e.rewards[-1] for e in episodes])
+            distances = final_distances(episodes)
             value = float(np.mean(distances < 0.02))
             return Evaluation(
                 value,

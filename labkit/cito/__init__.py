@@ -29,7 +29,7 @@ from labkit.cito.free_body import free_body_acceleration, free_body_model, free_
 from labkit.cito.hop import Hop, hop
 from labkit.cito.model import SrbModel, euler_rates, rotation, rotation_to_euler
 from labkit.cito.plan import LEGS, Plan
-from labkit.cito.refinement import EPSILONS, BigM, Refinement, contact_gap_product, refine
+from labkit.cito.refinement import EPSILONS, BigM, Refinement, refine
 from labkit.cito.task import BODY_CLEARANCE, Task, navigate, standing_height, step_up, walk
 from labkit.cito.terrain import Terrain
 from labkit.cito.tracking import LegKinematics, Tracking, TrackingGains, plan_torques, track
@@ -56,7 +56,6 @@ __all__ = [
     "Transcription",
     "algebra",
     "check_plan",
-    "contact_gap_product",
     "discover",
     "euler_rates",
     "free_body_acceleration",

@@ -87,7 +87,13 @@ class KinematicBoxes:
             parts += [self.half_sizes[i] - d, self.half_sizes[i] + d]
         return concat(*parts) if is_symbolic(x) else np.concatenate(parts)
 
+    def outside(self, states: np.ndarray) -> np.ndarray:
+        """(K, 4): how far (m) each foot is outside its box at each of ``states`` (K, 36),
+        0 inside (the largest violated row of :meth:`rows`)."""
+        states = np.asarray(states, dtype=float)
+        rows = np.array([self.rows(s).reshape(4, 6) for s in states])
+        return np.maximum(-rows.min(axis=2), 0.0)
+
     def violation(self, states: np.ndarray) -> float:
         """The largest distance (m) a foot is outside its box over ``states`` (K, 36)."""
-        states = np.asarray(states, dtype=float)
-        return float(max(0.0, -min(np.min(self.rows(s)) for s in states)))
+        return float(self.outside(states).max())

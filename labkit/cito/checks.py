@@ -91,10 +91,7 @@ def check_plan(
     bounds, where["force_bounds"] = _worst(np.maximum(-normal, normal - task.force_max))
     gaps = np.array([task.terrain.gaps(s, model.foot_radius) for s in states])
     penetration, where["penetration"] = _worst(-gaps)
-    outside = np.array(
-        [-np.minimum(boxes.rows(s).reshape(4, 2, 3), 0).max(axis=(1, 2)) for s in states]
-    )
-    box, where["boxes"] = _worst(outside)
+    box, where["boxes"] = _worst(boxes.outside(states))
     terminal = float(np.max(np.abs(task.terminal_residual(states[-1]))))
     where["terminal"] = (plan.knots, "all")
     product = normal * gaps[1:]

@@ -104,6 +104,11 @@ class Plan:
         """(N, 4) bool: foot i carries more than ``threshold`` N of normal force in interval k."""
         return self.forces[:, :, 2] > float(threshold)
 
+    def schedule(self, threshold: float = 5.0) -> str:
+        """The feet carrying more than ``threshold`` N in each interval, as digits: '2113…'
+        (a 0 is a flight phase)."""
+        return "".join(str(n) for n in self.contacts(threshold).sum(axis=1))
+
     def save(self, path) -> Path:
         """Write the plan to an ``.npz`` file; :meth:`load` reads it back."""
         path = Path(path)

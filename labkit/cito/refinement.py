@@ -32,7 +32,7 @@ from labkit.cito.plan import Plan
 from labkit.cito.task import Task
 from labkit.cito.transcription import Solve, Transcription, _symbolic
 
-__all__ = ["EPSILONS", "BigM", "Refinement", "contact_gap_product", "refine"]
+__all__ = ["EPSILONS", "BigM", "Refinement", "refine"]
 
 #: the schedule of ε in z (1 − z) ≤ ε
 EPSILONS = (1e-2, 1e-3, 1e-4)
@@ -73,12 +73,6 @@ class Refinement:
     @property
     def iterations(self) -> int:
         return sum(s.iterations for s in self.solves)
-
-
-def contact_gap_product(plan: Plan, terrain, foot_radius: float) -> np.ndarray:
-    """(N, 4) f_i^N(k) · φ_i(x(k + 1)) (N·m): zero where complementarity holds."""
-    gaps = np.array([terrain.gaps(s, foot_radius) for s in plan.states[1:]])
-    return plan.forces[:, :, 2] * gaps
 
 
 class _Problem(Transcription):

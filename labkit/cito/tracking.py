@@ -182,17 +182,6 @@ class LegKinematics:
 
 
 # ------------------------------------------------------------------ the plan in time
-def _angle_rates_to_omega(euler: np.ndarray, rates: np.ndarray) -> np.ndarray:
-    """ω (world) = E(θ) θ̇ for Z-Y-X angles: ψ̇ e_z + ϑ̇ R_z e_y + φ̇ R_z R_y e_x."""
-    yaw, pitch = euler[0], euler[1]
-    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
-    return (
-        rates[0] * np.array([0.0, 0.0, 1.0])
-        + rates[1] * np.array([-sy, cy, 0.0])
-        + rates[2] * np.array([cy * cp, sy * cp, -sp])
-    )
-
-
 def _min_jerk(s: float) -> tuple[float, float]:
     """The minimum-jerk blend 10 s³ − 15 s⁴ + 6 s⁵ on [0, 1] and its derivative in s."""
     s = min(max(s, 0.0), 1.0)
@@ -255,6 +244,34 @@ class _FootPath:
         return self.end, np.zeros(3)
 
 
+def _angle_rates_to_omega(euler: np.ndarray, rates: np.ndarray) -> np.ndarray:
+    """ω (world) = E(θ) θ̇ for Z-Y-X angles: ψ̇ e_z + ϑ̇ R_z e_y + φ̇ R_z R_y e_x (the inverse
+    of :func:`~labkit.cito.model.euler_rates`, in closed form)."""
+    yaw, pitch = euler[0], euler[1]
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    return (
+        rates[0] * np.array([0.0, 0.0, 1.0])
+        + rates[1] * np.array([-sy, cy, 0.0])
+        + rates[2] * np.array([cy * cp, sy * cp, -sp])
+    )
+
+
+@dataclass(frozen=True)
+class _Target:
+    """The plan at one instant: CoM ``com`` and ``com_velocity``, ``euler`` and ``omega``
+    (world), ``feet`` and ``feet_velocity`` (4, 3), the interval's ``forces`` (4, 3) and
+    ``stance`` (4,) bool."""
+
+    com: np.ndarray
+    com_velocity: np.ndarray
+    euler: np.ndarray
+    omega: np.ndarray
+    feet: np.ndarray
+    feet_velocity: np.ndarray
+    forces: np.ndarray
+    stance: np.ndarray
+
+
 class _Reference:
     """The plan at any time t: Hermite curves through the knots for the body, forces held per
     interval, the feet by :class:`_FootPath` (or Hermite curves too, ``swing=None``); after
@@ -290,28 +307,23 @@ class _Reference:
         pairs = [path.at(t) for path in self.paths]
         return np.array([p for p, _ in pairs]), np.array([v for _, v in pairs])
 
-    def at(self, t: float):
-        """c, ċ, θ, ω, feet (4, 3), feet velocities (4, 3), forces (4, 3), contacts (4,)."""
+    def at(self, t: float) -> _Target:
+        """The :class:`_Target` at time t; after the plan's end its last pose, at rest."""
         k = self.interval(t)
-        forces = self.plan.forces[k]
-        contacts = self.contacts[k]
         feet, feet_velocity = self.feet(t)
-        if t >= self.end:
-            t_end = self.end
-            euler = self.euler(t_end)
-            zero = np.zeros(3)
-            return self.com(t_end), zero, euler, zero, feet, feet_velocity, forces, contacts
+        moving = t < self.end
+        t = min(t, self.end)
         euler = self.euler(t)
         omega = _angle_rates_to_omega(euler, self.euler(t, 1))
-        return (
-            self.com(t),
-            self.com(t, 1),
-            euler,
-            omega,
-            feet,
-            feet_velocity,
-            forces,
-            contacts,
+        return _Target(
+            com=self.com(t),
+            com_velocity=self.com(t, 1) * moving,
+            euler=euler,
+            omega=omega * moving,
+            feet=feet,
+            feet_velocity=feet_velocity,
+            forces=self.plan.forces[k],
+            stance=self.contacts[k],
         )
 
 
@@ -514,6 +526,15 @@ class _Tracker:
             mujoco.mj_jacSite(self.model, self.data, self.jac[3 * k : 3 * k + 3], None, int(site))
         return self.jac
 
+    def _leg(self, jac: np.ndarray, k: int) -> np.ndarray:
+        """Leg k's (3, 3) block of the feet's Jacobian ``jac``: foot k against its joints."""
+        return jac[3 * k : 3 * k + 3][:, self.dof_adr[3 * k : 3 * k + 3]]
+
+    def _minus_jt_f(self, tau: np.ndarray, jac: np.ndarray, forces: np.ndarray, legs) -> None:
+        """τ_j −= J_jᵀ f_k for each leg k in ``legs``: its foot pushes the ground with −f_k."""
+        for k in legs:
+            tau[3 * k : 3 * k + 3] -= self._leg(jac, k).T @ forces[k]
+
     # ---------------------------------------------------------- start
     def start(self, knot: int = 0) -> None:
         """Put the robot at the plan's state ``knot``, its feet moving as planned."""
@@ -543,9 +564,9 @@ class _Tracker:
         base_dofs = slice(self.base_dof, self.base_dof + 6)
         wanted = x0[24:36] - jac[:, base_dofs] @ data.qvel[base_dofs]
         for k in range(4):
-            rows, cols = slice(3 * k, 3 * k + 3), self.dof_adr[3 * k : 3 * k + 3]
-            block = jac[rows][:, cols]
-            data.qvel[cols] = np.linalg.lstsq(block, wanted[rows], rcond=1e-6)[0]
+            data.qvel[self.dof_adr[3 * k : 3 * k + 3]] = np.linalg.lstsq(
+                self._leg(jac, k), wanted[3 * k : 3 * k + 3], rcond=1e-6
+            )[0]
         data.time = 0.0
         mujoco.mj_forward(model, data)
         self.inertia = self.robot.base_inertia()  # body axes, at the start; I_W = R I_B Rᵀ
@@ -555,7 +576,11 @@ class _Tracker:
         """Torques (12,) at time t from the state mj_step1 left in ``data``; also the
         reference (for the record)."""
         model, data, gains = self.model, self.data, self.gains
-        c_d, v_d, euler_d, omega_d, feet_d, feet_v_d, f_plan, stance = self.reference.at(t)
+        target = self.reference.at(t)
+        c_d, v_d, euler_d, omega_d = target.com, target.com_velocity, target.euler, target.omega
+        feet_d, feet_v_d, f_plan, stance = (
+            target.feet, target.feet_velocity, target.forces, target.stance
+        )  # fmt: skip
         rot_d = rotation(euler_d)
         rot = self._base_rotation()
         base = data.qpos[self.base_qpos : self.base_qpos + 3]
@@ -585,8 +610,7 @@ class _Tracker:
         jac = self._foot_jacobians()
         qd_d = np.zeros(12)
         for k in range(4):
-            cols = self.dof_adr[3 * k : 3 * k + 3]
-            block = rot.T @ jac[3 * k : 3 * k + 3][:, cols]  # base-frame leg Jacobian
+            block = rot.T @ self._leg(jac, k)  # base-frame leg Jacobian
             qd_d[3 * k : 3 * k + 3] = np.linalg.solve(
                 block.T @ block + 1e-4 * np.eye(3), block.T @ relative_v[k]
             )
@@ -630,16 +654,14 @@ class _Tracker:
                 a.T @ a + weight * np.eye(3 * len(legs)), a.T @ wrench + weight * prior
             )
             if gains.torque_aware:
-                blocks = [jac[3 * k : 3 * k + 3][:, self.dof_adr[3 * k : 3 * k + 3]] for k in legs]
+                blocks = [self._leg(jac, k) for k in legs]
                 solved = _share(a, wrench, prior, weight, solved, blocks,
                                 np.concatenate([tau[3 * k : 3 * k + 3] for k in legs]),
                                 np.concatenate([self.limits[3 * k : 3 * k + 3] for k in legs]),
                                 gains.friction / np.sqrt(2))  # fmt: skip
             forces[legs] = solved.reshape(-1, 3)
         forces = _friction_cone(forces, gains.friction)
-        for k in np.flatnonzero(loaded):
-            cols = self.dof_adr[3 * k : 3 * k + 3]
-            tau[3 * k : 3 * k + 3] -= jac[3 * k : 3 * k + 3][:, cols].T @ forces[k]
+        self._minus_jt_f(tau, jac, forces, np.flatnonzero(loaded))
         tau = np.clip(tau, -self.limits, self.limits)
         return tau, (c_d, euler_d, feet_d, stance)
 
@@ -662,11 +684,7 @@ def plan_torques(plan: Plan, robot: Quadruped | None = None) -> np.ndarray:
         mujoco.mj_forward(model, data)
         jac = tracker._foot_jacobians()
         tau = data.qfrc_bias[tracker.dof_adr].copy()
-        for leg in range(4):
-            cols = tracker.dof_adr[3 * leg : 3 * leg + 3]
-            tau[3 * leg : 3 * leg + 3] -= (
-                jac[3 * leg : 3 * leg + 3][:, cols].T @ plan.forces[k, leg]
-            )
+        tracker._minus_jt_f(tau, jac, plan.forces[k], range(4))
         out[k] = tau
     robot.reset()
     return out

@@ -1,6 +1,6 @@
 """What the benchmark asks of a trained policy, measured on seeded episodes (in this process).
 
-* :func:`reach_distances` — ``"franka/reach"``: the distance (m) from the hand to the target
+* :func:`reach_distances` (:func:`final_distances` of given episodes) — ``"franka/reach"``: the distance (m) from the hand to the target
   at the end of each episode; the benchmark's target is < 2 cm on 95 % of the targets;
 * :func:`walk_runs` — ``"quadruped/walk"``: how long each run lasted, how far the base went
   forward (world x) and whether it fell; the target is a mean forward speed ≥ 0.5 m/s over
@@ -22,7 +22,7 @@ from labkit.rl.environments import make
 from labkit.rl.rollouts import observation_size, rollout
 from labkit.rl.training import Training
 
-__all__ = ["WalkRun", "reach_distances", "walk_runs"]
+__all__ = ["WalkRun", "final_distances", "reach_distances", "walk_runs"]
 
 
 def _policy(training: Training, environment: str, env_options: dict):
@@ -36,11 +36,16 @@ def _policy(training: Training, environment: str, env_options: dict):
     return env, training.policy(observation_size(env), int(env.action_spec().shape[0]))
 
 
+def final_distances(episodes) -> np.ndarray:
+    """Final hand-to-target distances (m) of ``"franka/reach"`` episodes: the reward after the
+    last step is −‖p_target − p_ee‖."""
+    return np.array([-episode.rewards[-1] for episode in episodes])
+
+
 def reach_distances(training: Training, seeds, **env_options) -> np.ndarray:
-    """Final hand-to-target distances (m), one per seed, of a ``"franka/reach"`` policy: the
-    reward after the last step is −‖p_target − p_ee‖."""
+    """Final hand-to-target distances (m), one per seed, of a ``"franka/reach"`` policy."""
     env, policy = _policy(training, "franka/reach", env_options)
-    return np.array([-rollout(env, policy, seed=int(s)).rewards[-1] for s in seeds])
+    return final_distances(rollout(env, policy, seed=int(s)) for s in seeds)
 
 
 @dataclass(frozen=True)

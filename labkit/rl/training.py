@@ -92,6 +92,12 @@ register_return_type(
 )
 
 
+def _sizes(environment: str) -> tuple[int, int]:
+    """(observation size n, action size m) of ``environment``."""
+    env = make(environment, seed=0)
+    return observation_size(env), int(env.action_spec().shape[0])
+
+
 @dataclass(frozen=True, eq=False)
 class Training:
     """A training run: ``environment`` (its name for :func:`labkit.rl.make`), the policy
@@ -130,8 +136,7 @@ class Training:
     def untrained(cls, environment: str, kind: str = "linear", **policy_options) -> Training:
         """θ = 0 on ``environment`` (the action is the policy's bias, zero): a policy to look at
         before any learning."""
-        env = make(environment, seed=0)
-        n, m = observation_size(env), int(env.action_spec().shape[0])
+        n, m = _sizes(environment)
         shape = parameter_shape(
             kind, n, m, **{k: v for k, v in policy_options.items() if k == "features"}
         )
@@ -143,8 +148,7 @@ class Training:
     def constant(cls, environment: str, action) -> Training:
         """The linear policy that always answers ``action`` (θ = [0 | action]): a fixed
         behaviour to measure a reward on (the quadruped's dive, a held pose)."""
-        env = make(environment, seed=0)
-        n, m = observation_size(env), int(env.action_spec().shape[0])
+        n, m = _sizes(environment)
         action = np.asarray(action, dtype=float)
         if action.shape != (m,) or not np.all(np.isfinite(action)):
             raise ValueError(

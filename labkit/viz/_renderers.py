@@ -19,7 +19,7 @@ import numpy as np
 from labkit.viz import _gl
 from labkit.viz._gl import backend_report
 
-__all__ = ["MAX_RENDERERS", "TRACE_RGBA", "close", "draw", "renderer"]
+__all__ = ["MAX_RENDERERS", "TRACE_RGBA", "add_marker", "close", "draw", "renderer"]
 
 #: renderers kept at once
 MAX_RENDERERS = 4
@@ -139,3 +139,20 @@ def _add_polyline(scene: mujoco.MjvScene, points: np.ndarray) -> None:
         mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, _TRACE_RADIUS, start, end)
         geom.category = mujoco.mjtCatBit.mjCAT_DECOR
         scene.ngeom += 1
+
+
+def add_marker(scene: mujoco.MjvScene, kind: int, position, size, rotation, rgba) -> None:
+    """Append one decoration geom (``kind``, e.g. ``mjGEOM_SPHERE``) to ``scene``, if it fits."""
+    if scene.ngeom >= scene.maxgeom:
+        return
+    geom = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(
+        geom,
+        kind,
+        np.asarray(size, dtype=float),
+        np.asarray(position, dtype=float),
+        np.asarray(rotation, dtype=float).ravel(),
+        rgba,
+    )
+    geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+    scene.ngeom += 1

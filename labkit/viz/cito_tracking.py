@@ -21,7 +21,7 @@ from labkit.cito.plan import LEGS, Plan
 from labkit.cito.tracking import Tracking
 from labkit.robots.quadruped import Quadruped, load_quadruped
 from labkit.viz import cameras
-from labkit.viz._renderers import renderer
+from labkit.viz._renderers import add_marker, renderer
 from labkit.viz.cameras import Camera
 
 __all__ = ["plot_torque_demand", "plot_tracking", "tracking_video"]
@@ -29,6 +29,7 @@ __all__ = ["plot_torque_demand", "plot_tracking", "tracking_video"]
 _PLANNED_COM_RGBA = np.array([0.1, 0.4, 0.9, 0.6], dtype=np.float32)
 _STANCE_RGBA = np.array([0.1, 0.75, 0.2, 0.9], dtype=np.float32)
 _SWING_RGBA = np.array([0.6, 0.6, 0.6, 0.9], dtype=np.float32)
+_SPHERE, _UPRIGHT = mujoco.mjtGeom.mjGEOM_SPHERE, np.eye(3)
 
 
 def _check(tracking) -> Tracking:
@@ -124,21 +125,6 @@ def plot_torque_demand(plan: Plan, torques: np.ndarray, limit: float = 80.0, ax=
     return ax
 
 
-def _marker(scene: mujoco.MjvScene, position, radius: float, rgba) -> None:
-    if scene.ngeom >= scene.maxgeom:
-        return
-    mujoco.mjv_initGeom(
-        scene.geoms[scene.ngeom],
-        mujoco.mjtGeom.mjGEOM_SPHERE,
-        np.full(3, radius),
-        np.asarray(position, dtype=float),
-        np.eye(3).ravel(),
-        rgba,
-    )
-    scene.geoms[scene.ngeom].category = mujoco.mjtCatBit.mjCAT_DECOR
-    scene.ngeom += 1
-
-
 def tracking_video(
     tracking: Tracking,
     robot: Quadruped | None = None,
@@ -182,9 +168,13 @@ def tracking_video(
         scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = shadows
         if plan:
-            _marker(scene, tracking.com_planned[row], 0.04, _PLANNED_COM_RGBA)
+            add_marker(
+                scene, _SPHERE, tracking.com_planned[row], (0.04,) * 3, _UPRIGHT, _PLANNED_COM_RGBA
+            )
             for k in range(len(LEGS)):
                 rgba = _STANCE_RGBA if tracking.contacts_planned[row, k] else _SWING_RGBA
-                _marker(scene, tracking.feet_planned[row, k], 0.035, rgba)
+                add_marker(
+                    scene, _SPHERE, tracking.feet_planned[row, k], (0.035,) * 3, _UPRIGHT, rgba
+                )
         cached.render(out=frames[index])
     return frames

@@ -26,7 +26,7 @@ from matplotlib.axes import Axes
 from labkit.imitation.franka import DrawingPlane, Field, HandRun
 from labkit.robots import FrankaArm
 from labkit.viz import cameras
-from labkit.viz._renderers import renderer
+from labkit.viz._renderers import add_marker, renderer
 from labkit.viz.cameras import Camera, look_at
 
 __all__ = [
@@ -181,28 +181,12 @@ def _polyline(scene: mujoco.MjvScene, points: np.ndarray, rgba, width: float = 3
         scene.ngeom += 1
 
 
-def _marker(scene, kind: int, position, size, rotation, rgba) -> None:
-    if scene.ngeom >= scene.maxgeom:
-        return
-    geom = scene.geoms[scene.ngeom]
-    mujoco.mjv_initGeom(
-        geom,
-        kind,
-        np.asarray(size, dtype=float),
-        np.asarray(position, dtype=float),
-        np.asarray(rotation, dtype=float).ravel(),
-        rgba,
-    )
-    geom.category = mujoco.mjtCatBit.mjCAT_DECOR
-    scene.ngeom += 1
-
-
 def _sheet(scene, plane: DrawingPlane, lower: np.ndarray, upper: np.ndarray) -> None:
     """A thin box on the plane, just behind the pen, covering ``lower``..``upper`` (mm)."""
     centre = plane.to_world((lower + upper) / 2) - 0.003 * plane.normal
     half = np.append(plane.scale * (upper - lower) / 2, 0.001)
     frame = np.column_stack([plane.u, plane.v, plane.normal])
-    _marker(scene, mujoco.mjtGeom.mjGEOM_BOX, centre, half, frame, _SHEET_RGBA)
+    add_marker(scene, mujoco.mjtGeom.mjGEOM_BOX, centre, half, frame, _SHEET_RGBA)
 
 
 def drawing_video(
@@ -259,7 +243,7 @@ def drawing_video(
             scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = shadows
             if sheet:
                 _sheet(scene, plane, lower, upper)
-            _marker(
+            add_marker(
                 scene, mujoco.mjtGeom.mjGEOM_SPHERE, plane.origin, (0.006,) * 3, eye, _TARGET_RGBA
             )
             for earlier in range(index):
@@ -307,7 +291,7 @@ def reaching_poses(
         mujoco.mj_forward(model, query)
         cached.update_scene(query, camera=view)
         scene = cached.scene
-        _marker(scene, mujoco.mjtGeom.mjGEOM_SPHERE, goal, (0.02,) * 3, np.eye(3), _TARGET_RGBA)
+        add_marker(scene, mujoco.mjtGeom.mjGEOM_SPHERE, goal, (0.02,) * 3, np.eye(3), _TARGET_RGBA)
         _polyline(scene, np.array([query.site_xpos[arm.ee_site], goal]), _TARGET_RGBA, 2.0)
         images.append(cached.render())
     return np.concatenate(images, axis=1)
