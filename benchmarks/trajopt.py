@@ -36,30 +36,31 @@ skipped with a message.
 
 What dominates each solver's time (measured by the run: the last lines of the table split
 every solve, from IPOPT's callback timers in ``IpoptResult.history``, from the
-``ConvexStep`` timers for SCP, and by timing the ``ObstacleCost`` calls for CHOMP/STOMP):
-Measured in one run (table_clutter and shelf, cold and warm, 2 shared cores under load):
+``ConvexStep`` timers for SCP, and by timing the ``ObstacleCost`` calls for CHOMP/STOMP).
+Measured in one run, alone on 2 cores (all three problems, cold and warm, with Drake):
+
 - **IPOPT** (exact Hessian and Jacobian assembled by ``TrajectoryProgram`` from small mapped
-  CasADi functions, passed as callbacks): of 62 s of solves, the constraint callbacks took
-  6 %, the Jacobian 16 %, the Hessian 26 %, and IPOPT itself (MUMPS factorisations, line
-  search) 52 %. The time is the iteration count: 66 (table_clutter, warm, 3.8 s) to 352
-  (shelf, warm, three rounds of clearance rows, 30 s).
-- **SCP**: the QP solver, 81 % of 35 s (HiGHS in ``convex_step``, 65–90 ms a QP);
-  linearising 14 %, the true merit 5 %. From warm starts 43–142 QPs.
-- **CHOMP and STOMP**: the obstacle cost, 98 % and 99 % (``ObstacleCost.evaluate``,
+  CasADi functions, passed as callbacks; one soft-minimum row per point and obstacle):
+  warm starts 0.17 / 0.27 / 0.22 s (table_clutter / shelf / narrow_passage, 20–29
+  iterations, one round each), cold 0.29 / 0.86 / 0.20 s. **The issue's target, warm-started
+  IPOPT or SCP within 0.3 s with every trajectory valid, is met by IPOPT.** Of its 2.0 s of
+  solves the callbacks took 81 % (constraints 20 %, Jacobian 39 %, Hessian 22 %: CasADi's VM
+  on the sphere centres, their Jacobians and the distances), IPOPT itself (MUMPS, line
+  search) 19 %. Before the soft minimum (one row per sphere, up to 3522 rows) IPOPT itself
+  was 58 % and the warm solves 0.50 / 1.64 / 0.62 s (docs/design-decisions.md, "Speed of
+  the Franka solvers").
+- **SCP**: linearising 46 % of 6.8 s, the QP solver (PIQP) 38 %, the true merit 15 %;
+  ~10 ms a QP, 61–200 QPs, 0.54–1.75 s. The steps stay at the trust region's radius: the
+  linearised clearances are good for a few centiradians only.
+- **CHOMP and STOMP**: the obstacle cost, 99 % (``ObstacleCost.evaluate``,
   ``evaluate_many``); the covariant step's (N−1)-by-(N−1) solve and STOMP's sampling are
-  the rest.
-- **Drake** (SNOPT): its constraint evaluations; ``benchmarks/drake_peer.py`` measured
-  20–25 µs per clearance constraint (101 of them) and 1 ms per effort constraint, which is
-  why it adds the torque bounds only when a first solve breaks them. SNOPT took 2.6–7.6 s.
-  Our solve time over Drake's, median over the four problem × guess pairs: IPOPT 2.2, SCP
-  1.5, CHOMP 0.33, STOMP 0.75. The grader accepted IPOPT 4/4, SCP 2/4 (both cold starts end
-  in collision: a straight line through an obstacle linearises badly), CHOMP 3/4 (shelf cold
-  breaks the torque-rate limit), STOMP 4/4, Drake 3/4 (table_clutter cold misses the goal).
-  The issue's target, warm-started IPOPT or SCP within 0.3 s, is not met: 3.8 s and 5–17 s.
-  After the speed work of docs/design-decisions.md ("Speed of the Franka solvers": torque
-  rows only near their limits, warm-started IPOPT rounds, numpy clearances, PIQP in the
-  convex step), CPU seconds on table_clutter / shelf: IPOPT 5.3 → 1.6 / 27 → 5.4, SCP
-  20 → 5.0 / 10.5 → 1.7, all valid; still not 0.3 s.
+  the rest. 0.3–0.7 s and 0.8–1.8 s; the grader accepted CHOMP 4/6 (from the cold starts
+  on shelf and narrow_passage it breaks a torque-rate or velocity limit), STOMP 6/6.
+- **Drake** (SNOPT, 20 control points): 1.1–1.8 s, its constraint evaluations
+  (``benchmarks/drake_peer.py`` measured 20–25 µs per clearance constraint and 1 ms per
+  effort constraint). Our solve time over Drake's, median over the six problem × guess
+  pairs: IPOPT 0.16, SCP 0.72. The grader accepted IPOPT 6/6, SCP 6/6, Drake 6/6 (SNOPT
+  reports info 41, "current point cannot be improved", on five of them, at valid points).
 
 Times are wall times on a shared machine, the best of ``--repeats`` runs (part 1) or of
 ``--franka-repeats`` (part 2, default 1); compare the ratios, which come from the same run.

@@ -160,15 +160,28 @@ def test_ipopt_from_the_warm_start_passes_the_grader(table):
 
 
 @pytest.mark.parametrize(
-    "torque_knots, rate_knots",
-    [(None, None), ([0, 7, 8, 20, 50], [3, 7, 49]), ([], [])],
-    ids=["every torque row", "some torque rows", "no torque rows"],
+    "torque_knots, rate_knots, soft",
+    [
+        (None, None, None),
+        ([0, 7, 8, 20, 50], [3, 7, 49], None),
+        ([], [], None),
+        ([0, 7, 8, 20, 50], [3, 7, 49], 500.0),
+        ([], [], 50.0),
+    ],
+    ids=[
+        "every torque row",
+        "some torque rows",
+        "no torque rows",
+        "soft minimum",
+        "soft minimum, wide",
+    ],
 )
-def test_ipopt_derivatives_match_central_differences(table, torque_knots, rate_knots):
+def test_ipopt_derivatives_match_central_differences(table, torque_knots, rate_knots, soft):
     """The hand-assembled Jacobian and Lagrangian Hessian IPOPT gets (``_IpoptRound``)
     against central differences of the constraint values and of ``∇f + Jᵀλ``, with
     every torque and rate row and with the subsets solve_ipopt keeps (the first and last
-    knots, whose differences are padded, among them)."""
+    knots, whose differences are padded, among them), one row per sphere or one soft
+    minimum per point and obstacle (β = 50 /m spreads the weights over many spheres)."""
     import casadi as ca
 
     from labkit.trajopt.program import _IpoptRound
@@ -185,7 +198,17 @@ def test_ipopt_derivatives_match_central_differences(table, torque_knots, rate_k
         ri,
         torque_knots,
         rate_knots,
+        soft,
     )
+    if soft is not None:
+        # each group's soft minimum lies within log(n)/β below its rows' minimum
+        g = rows.constraints(guess.ravel())[rows.offsets[4] :]
+        low = np.full(rows.G, np.inf)
+        np.minimum.at(low, rows.group, C[pi, ri])
+        count = np.bincount(rows.group)
+        assert np.all(g <= low + 1e-12)
+        assert np.all(g >= low - np.log(count) / soft - 1e-12)
+        assert rows.G < len(pi) / 5  # measured: 4 groups of spheres per point here
     if torque_knots is not None:
         # the rows are those knots' torques and rates, in order
         g = rows.constraints(guess.ravel())

@@ -39,7 +39,8 @@ Two solvers use it:
 
 Why rows near the guess only: table_clutter has 663 sphere–obstacle rows per point; at
 the knots and one midpoint per segment that is 67k constraints, all but a few hundred
-metres from active. Rows further than ``near`` from ``margin`` are left out of a
+metres from active (and :func:`solve_ipopt` hands IPOPT one soft minimum per point and
+obstacle of the rows it keeps). Rows further than ``near`` from ``margin`` are left out of a
 subproblem; a step that violates one of them shows in the true merit, which the accept
 test compares, and in IPOPT's next round.
 """
@@ -339,6 +340,7 @@ class TrajectoryProgram:
         pairs = self.geometry.rows.obstacle_pairs
         self.row_sphere, self.row_obstacle = pairs[:, 0].copy(), pairs[:, 1].copy()
         self.row_radius = self.geometry.spheres.radius[self.row_sphere]
+        self.obstacle_count = int(self.row_obstacle.max()) + 1 if len(pairs) else 0
         self._build_functions()
 
     # ------------------------------------------------------------ functions
@@ -807,6 +809,25 @@ def _pattern(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]):
     return sparsity, where, len(unique)
 
 
+@dataclass(frozen=True)
+class _Derivatives:
+    """The clearance rows' derivatives at one iterate (:meth:`_IpoptRound._clearance`):
+    the sphere rows' ``values`` (R,), the centres' Jacobians ``jacobians`` (3S, U, 7) and
+    each row's ``centre_jacobians`` (R, 3, 7), the distance ``gradients`` (R, 3) and
+    ``hessians`` (R, 3, 3) in the centre, ``row`` ``∇_q c_r`` (R, 7), each row's
+    ``weights`` in its group's soft minimum (R,; ones without one) and ``group_row``, the
+    constraint rows' ``∇_q h_g`` (G, 7)."""
+
+    values: np.ndarray
+    jacobians: np.ndarray
+    centre_jacobians: np.ndarray
+    gradients: np.ndarray
+    hessians: np.ndarray
+    row: np.ndarray
+    weights: np.ndarray
+    group_row: np.ndarray
+
+
 class _IpoptRound:
     """One round of :func:`solve_ipopt`: the constraints ``g(x)``, their Jacobian and the
     Lagrangian's Hessian as numpy evaluations with fixed sparsity, ``x = vec(Q)`` knot by
@@ -825,10 +846,32 @@ class _IpoptRound:
 
     (sphere centres ``x_s``, their Jacobians ``J_s``), scattered with the interpolation
     weights ``(1 − s)², s(1 − s), s²`` onto the knots ``a, b`` of the point.
+
+    With ``soft = β`` (1/m) the rows of one point and one obstacle are one row, their
+    soft minimum ``h = −(1/β) log Σ_r exp(−β c_r)``: ``min_r c_r − log(n)/β ≤ h ≤ min_r c_r``,
+    so ``h ≥ margin`` keeps every sphere of the group at the margin, at most ``log(n)/β``
+    more carefully than needed. With the weights ``w_r = exp(−β (c_r − h))`` (Σ w_r = 1)
+
+        ∇h = Σ_r w_r ∇c_r,    ∇²h = Σ_r w_r ∇²c_r − β (Σ_r w_r ∇c_r ∇c_rᵀ − ∇h ∇hᵀ),
+
+    so the Hessian above takes the multipliers ``λ_g w_r`` and a 7 × 7 term per point. Why:
+    IPOPT's linear algebra grows with the rows (table_clutter: 3101 sphere rows at 6 ms an
+    iteration in MUMPS; 404 groups), and the rows of one obstacle at one point are mostly
+    spheres of the same link at nearly the same distance (measured below, in
+    :data:`SOFT_MINIMUM`).
     """
 
     def __init__(
-        self, program: TrajectoryProgram, a, b, s, pi, ri, torque_knots=None, rate_knots=None
+        self,
+        program: TrajectoryProgram,
+        a,
+        b,
+        s,
+        pi,
+        ri,
+        torque_knots=None,
+        rate_knots=None,
+        soft: float | None = None,
     ):
         self.program = program
         n = program.knots
@@ -852,6 +895,23 @@ class _IpoptRound:
         self.spheres = program.row_sphere[ri]
         self.radius = program.row_radius[ri]
         obstacles = program.row_obstacle[ri]
+        # the constraint rows: one per sphere row, or one per (point, obstacle) group;
+        # (group_point, group_column) say where each row's multiplier goes between rounds
+        self.soft = None if soft is None else _positive(soft, "soft", "1/m")
+        if self.soft is None:
+            self.group = np.arange(self.R)
+            self.group_point, self.group_column = np.asarray(pi), np.asarray(ri)
+        else:
+            keys, self.group = np.unique(
+                np.asarray(pi) * program.obstacle_count + obstacles, return_inverse=True
+            )
+            self.group_point, self.group_column = np.divmod(keys, program.obstacle_count)
+        self.G = int(self.group.max()) + 1 if self.R else 0
+        self._group_sum = sp.csr_matrix(
+            (np.ones(self.R), (self.group, np.arange(self.R))), shape=(self.G, self.R)
+        )
+        self.group_where = np.zeros(self.G, dtype=int)  # each group's point, in 0 … U−1
+        self.group_where[self.group] = self.where
         # mapped over this round's counts (a Map is a new Function: ~1 ms to make,
         # measured), kept on the programme for the next round of the same size
         fast = program._fast
@@ -876,6 +936,9 @@ class _IpoptRound:
         self._per_point = sp.csr_matrix(
             (np.ones(self.R), (self.where, np.arange(self.R))), shape=(self.U, self.R)
         )
+        self._group_per_point = sp.csr_matrix(
+            (np.ones(self.G), (self.group_where, np.arange(self.G))), shape=(self.U, self.G)
+        )
         self._per_centre = (
             (3 * self.spheres[:, None] + np.arange(3)) * self.U + self.where[:, None]
         ).ravel()
@@ -886,7 +949,7 @@ class _IpoptRound:
             _NDOF * len(self.torque_knots),
             _NDOF * len(self.rate_knots),
             self.goal_rows,
-            self.R,
+            self.G,
         ]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])
         self.ng = int(self.offsets[-1])
@@ -902,8 +965,8 @@ class _IpoptRound:
         rmax = np.tile(p.torque_rate_limits, len(self.rate_knots))
         glo = np.concatenate([p.goal_lower, [p.goal_cos] if p.goal_cos is not None else []])
         ghi = np.concatenate([p.goal_upper, [np.inf] if p.goal_cos is not None else []])
-        lbg = np.concatenate([-vmax, -tmax, -rmax, glo, np.full(self.R, p.margin)])
-        ubg = np.concatenate([vmax, tmax, rmax, ghi, np.full(self.R, np.inf)])
+        lbg = np.concatenate([-vmax, -tmax, -rmax, glo, np.full(self.G, p.margin)])
+        ubg = np.concatenate([vmax, tmax, rmax, ghi, np.full(self.G, np.inf)])
         return lbg, ubg
 
     # ------------------------------------------------------------ patterns
@@ -945,9 +1008,8 @@ class _IpoptRound:
         gr = np.repeat(np.arange(self.goal_rows), _NDOF)
         gc = np.tile(_NDOF * n + j, self.goal_rows)
         # clearance rows: (1 − s) at knot a, s at knot b of the row's point
-        r = np.arange(self.R)
-        cr = np.repeat(r, 2 * _NDOF)
-        a, b = self.pa[self.where], self.pb[self.where]
+        cr = np.repeat(np.arange(self.G), 2 * _NDOF)
+        a, b = self.pa[self.group_where], self.pb[self.group_where]
         cc = np.concatenate([_NDOF * a[:, None] + j, _NDOF * b[:, None] + j], 1).ravel()
         rows = np.concatenate([vr, off[1] + tr, off[2] + rr, off[3] + gr, off[4] + cr])
         cols = np.concatenate([vc, tc, rc, gc, cc])
@@ -997,9 +1059,17 @@ class _IpoptRound:
         s = self.ps[:, None]
         return Q[self.pa] * (1 - s) + Q[self.pb] * s
 
+    def _soft_minimum(self, values):
+        """Each group's soft minimum (G,) and each row's weight in it (R,)."""
+        beta = self.soft
+        low = np.full(self.G, np.inf)
+        np.minimum.at(low, self.group, values)
+        e = np.exp(-beta * (values - low[self.group]))
+        total = self._group_sum @ e
+        return low - np.log(total) / beta, e / total[self.group]
+
     def _clearance(self, Q, order: int):
-        """The rows' values (R,); with ``order`` ≥ 1 also the centres' Jacobians
-        (3S, U, 7), each row's distance gradient (R, 3) and its Hessian (R, 3, 3)."""
+        """The sphere rows' values (R,); with ``order`` ≥ 1 the :class:`_Derivatives`."""
         if order:
             # IPOPT asks for the Jacobian, then the Hessian at the same iterate: one
             # evaluation of the distances' derivatives serves both
@@ -1016,7 +1086,7 @@ class _IpoptRound:
             sph = self.spheres[sel]
             centre = np.stack([flat[3 * sph + c, self.where[sel]] for c in range(3)])
             values[sel] = value_map(centre.T)[0].ravel()
-        return values - self.radius, None, None, None
+        return values - self.radius
 
     def _clearance_derivatives(self, Q):
         P = self._points(Q)
@@ -1032,7 +1102,17 @@ class _IpoptRound:
             grads[sel] = grad.T
             hessians[sel] = hess.reshape(3, len(sel), 3).transpose(1, 0, 2)
         values -= self.radius
-        return values, np.asarray(jac).reshape(-1, self.U, _NDOF), grads, hessians
+        jac = np.asarray(jac).reshape(-1, self.U, _NDOF)
+        jc = np.stack([jac[3 * self.spheres + c, self.where] for c in range(3)], axis=1)
+        row = np.einsum("rc,rcj->rj", grads, jc)  # (R, 7): ∇_q c_r at the row's point
+        if self.soft is None:
+            return _Derivatives(values, jac, jc, grads, hessians, row, np.ones(self.R), row)
+        _, weights = self._soft_minimum(values)
+        group_row = self._group_sum @ (weights[:, None] * row)
+        return _Derivatives(values, jac, jc, grads, hessians, row, weights, group_row)
+
+    def _group_values(self, values):
+        return values if self.soft is None else self._soft_minimum(values)[0]
 
     def _knot_inputs(self, Q):
         """``q, q̇, q̈`` (central differences) at the evaluated knots, (m, 7) each."""
@@ -1047,7 +1127,7 @@ class _IpoptRound:
             tau = self._torques(*self._knot_inputs(Q))[0].T  # (m, 7)
         else:
             tau = np.zeros((0, _NDOF))
-        values, *_ = self._clearance(Q, 0)
+        values = self._group_values(self._clearance(Q, 0))
         return np.concatenate(
             [
                 (np.diff(Q, axis=0) / dt).ravel(),
@@ -1078,10 +1158,8 @@ class _IpoptRound:
         else:
             blocks = np.zeros(0)
         _, Jg = self._goal_jac(Q[-1])
-        _, jac, grads, _ = self._clearance(Q, 1)
-        jc = np.stack([jac[3 * self.spheres + c, self.where] for c in range(3)], axis=1)
-        row = np.einsum("rc,rcj->rj", grads, jc)  # (R, 7)
-        s = self.ps[self.where][:, None]
+        row = self._clearance(Q, 1).group_row  # (G, 7)
+        s = self.ps[self.group_where][:, None]
         data = np.concatenate(
             [
                 self._v_data,
@@ -1111,12 +1189,23 @@ class _IpoptRound:
         else:
             torque = np.zeros(0)
         goal = self._goal_hess(Q[-1], lam[off[3] : off[4]])[0]
-        # clearance: Σ_r λ_r ∇²φ_r pulled back through the centre Jacobians, per point
-        lam_c = lam[off[4] :]
-        _, jac, grads, hessians = self._clearance(Q, 2)
-        jc = np.stack([jac[3 * self.spheres + c, self.where] for c in range(3)], axis=1)
+        # clearance: Σ_r λ_r ∇²φ_r pulled back through the centre Jacobians, per point,
+        # with λ_r = λ_g w_r for a group's soft minimum (class docstring)
+        d = self._clearance(Q, 2)
+        lam_g = lam[off[4] :]
+        lam_c = lam_g[self.group] * d.weights
+        jc, grads, hessians = d.centre_jacobians, d.gradients, d.hessians
         pulled = jc.transpose(0, 2, 1) @ (lam_c[:, None, None] * hessians) @ jc  # (R, 7, 7)
         blocks = (self._per_point @ pulled.reshape(self.R, -1)).reshape(self.U, _NDOF, _NDOF)
+        if self.soft is not None:
+            # − β λ_g (Σ_r w_r ∇c_r ∇c_rᵀ − ∇h ∇hᵀ)
+            spread = self._per_point @ (
+                lam_c[:, None] * (d.row[:, :, None] * d.row[:, None, :]).reshape(self.R, -1)
+            ) - self._group_per_point @ (
+                lam_g[:, None]
+                * (d.group_row[:, :, None] * d.group_row[:, None, :]).reshape(self.G, -1)
+            )
+            blocks -= self.soft * spread.reshape(self.U, _NDOF, _NDOF)
         G = np.bincount(
             self._per_centre,
             weights=(lam_c[:, None] * grads).ravel(),
@@ -1202,9 +1291,18 @@ class _Evaluation(ca.Callback):
     def get_jac_sparsity(self, oind, iind, symmetric):
         return self._jac_sparsity
 
-    def eval(self, arg):
-        values = self._evaluate(*(np.asarray(v).ravel() for v in arg))
-        return [ca.DM(self._output, values)]
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        # the nonzero buffers as numpy views, no DM: building a DM of the Jacobian's 45k
+        # nonzeros took 0.4 ms a call, 12 % of table_clutter's solve (measured)
+        empty = np.zeros(0)  # CasADi passes None for an input with no nonzeros
+        values = self._evaluate(
+            *(empty if v is None else np.frombuffer(v, dtype=float) for v in arg)
+        )
+        np.frombuffer(res[0], dtype=float)[:] = values
+        return 0
 
 
 def _torque_use(program: TrajectoryProgram, Q) -> tuple[np.ndarray, np.ndarray]:
@@ -1219,11 +1317,29 @@ def _torque_use(program: TrajectoryProgram, Q) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
+#: β (1/m) of the clearance rows' soft minimum in solve_ipopt (:class:`_IpoptRound`).
+#: Measured on the three shown problems' warm starts, with _IPOPT_OPTIONS and near 15 cm:
+#: 0.18 / 0.27 / 0.21 s (table_clutter, shelf, narrow_passage) against 0.55 / 1.09 / 0.69 s
+#: with one row per sphere (3101 rows → 196 groups on table_clutter, IPOPT's own time
+#: 6 → 1 ms an iteration), all valid under the grader, cost within 3 % of the per-sphere
+#: rows'; β = 300 and 1000 needed a second or third round on shelf or narrow_passage
+#: (their solutions cut between the checked points), 100 kept 5 mm more clearance than
+#: asked (cost +8 % on table_clutter).
+SOFT_MINIMUM: float | None = 500.0
+
 #: IPOPT's options in solve_ipopt (measured on table_clutter's warm start, 2 shared cores:
 #: the adaptive barrier 38 iterations against 66 monotone; MUMPS without its scaling
-#: 0.58 s CPU in the linear solver against 0.78)
+#: 0.58 s CPU in the linear solver against 0.78; a tolerance of 1e-4, or 1e-3 three times
+#: in a row, 21 iterations against 38 and a cost 7 % above the 1e-8 optimum, 25 against 38
+#: with the soft minimum and 3 % (the constraints still to 1e-4: every limit is tightened
+#: by more, and the margin is 2 cm); SPRAL, also built in, was 3× slower than MUMPS, and
+#: MUMPS's orderings within 10 % of the default)
 _IPOPT_OPTIONS = {
     "mu_strategy": "adaptive",
+    "tol": 1e-4,
+    "acceptable_tol": 1e-3,
+    "acceptable_iter": 3,
+    "acceptable_constr_viol_tol": 1e-4,
     "mumps_scaling": 0,
     "mumps_permuting_scaling": 0,
 }
@@ -1242,16 +1358,20 @@ def solve_ipopt(
     program: TrajectoryProgram,
     initial,
     max_rounds: int = 4,
-    near: float = 0.1,
+    near: float = 0.15,
     max_iter: int = 500,
     options: dict | None = None,
     warm_restart: bool = True,
+    soft: float | None = SOFT_MINIMUM,
 ) -> IpoptResult:
     """IPOPT on the programme, warm-started at ``initial`` (N+1, 7).
 
     Round 1 keeps the clearance rows within ``margin + near`` at the checked points of
     ``initial`` (measured on table_clutter with the MX programme: ``near`` = 3 cm left
-    753 rows violated after round 1 and took 3 rounds; 10 cm one round, 66 iterations);
+    753 rows violated after round 1 and took 3 rounds; 10 cm one round, 66 iterations;
+    with the soft minimum, 10 cm took 3 rounds on shelf and 2 on narrow_passage, 15 cm one
+    round on each: rows far from their group's minimum weigh nothing and cost only their
+    evaluation);
     every velocity and goal row is in, and the torque and torque-rate rows of the knots
     (intervals) where one is above ``program.keep`` times its limit (none at four of the
     six warm starts: each torque row costs a 7 × 21 Jacobian and a 21 × 21 Hessian block
@@ -1264,7 +1384,9 @@ def solve_ipopt(
     that were left out, the near rows at the quarter points of a segment that is not
     certified, and the torque rows of knots whose left-out torque or rate broke its limit
     are added, and IPOPT runs again from the solution, up to ``max_rounds``; with
-    ``warm_restart`` from its multipliers too (``_RESTART_OPTIONS``).
+    ``warm_restart`` from its multipliers too (``_RESTART_OPTIONS``). With ``soft`` (1/m,
+    default :data:`SOFT_MINIMUM`) the rows of each point and obstacle are one row, their
+    soft minimum (:class:`_IpoptRound`); ``None`` keeps one row per sphere.
     """
     problem, n = program.problem, program.knots
     Q0 = problem.check_positions(initial, "initial").copy()
@@ -1296,14 +1418,16 @@ def solve_ipopt(
     torque_use, rate_use = _torque_use(program, guess)
     torque_knots = np.flatnonzero(torque_use >= program.keep)
     rate_knots = np.flatnonzero(rate_use >= program.keep)
-    dual = None  # the last round's multipliers, by row
+    dual = None  # the last round's multipliers, by row or (point, obstacle) group
+    columns = active.shape[1] if soft is None else program.obstacle_count
     for round_ in range(max_rounds):
         if round_ == 0:
             points = guess[a] * (1 - s[:, None]) + guess[b] * s[:, None]
             active |= program.point_clearances(points) < program.margin + near
         pi, ri = np.nonzero(active)
         started = time.perf_counter()
-        rows = _IpoptRound(program, a, b, s, pi, ri, torque_knots, rate_knots)
+        rows = _IpoptRound(program, a, b, s, pi, ri, torque_knots, rate_knots, soft)
+        groups = rows.group_point, rows.group_column
         start = {"x0": guess.ravel()}
         if dual is not None and warm_restart:
             # from the last round's primal-dual point (the new rows' multipliers 0)
@@ -1315,7 +1439,7 @@ def solve_ipopt(
                     dual["torque"][torque_knots].ravel(),
                     dual["rate"][rate_knots].ravel(),
                     dual["goal"],
-                    dual["clearance"][pi, ri],
+                    dual["clearance"][groups],
                 ]
             )
         else:
@@ -1331,11 +1455,11 @@ def solve_ipopt(
             "torque": np.zeros((n + 1, _NDOF)),
             "rate": np.zeros((n, _NDOF)),
             "goal": lam[off[3] : off[4]],
-            "clearance": np.zeros(active.shape),
+            "clearance": np.zeros((len(a), columns)),
         }
         dual["torque"][torque_knots] = lam[off[1] : off[2]].reshape(-1, _NDOF)
         dual["rate"][rate_knots] = lam[off[2] : off[3]].reshape(-1, _NDOF)
-        dual["clearance"][pi, ri] = lam[off[4] :]
+        dual["clearance"][groups] = lam[off[4] :]
         stats = solver.stats()
         status = stats["return_status"]
         iterations += int(stats["iter_count"])
@@ -1357,6 +1481,7 @@ def solve_ipopt(
             {
                 "round": round_,
                 "rows": int(len(pi)),
+                "constraint_rows": int(rows.G),
                 "torque_rows": _NDOF * int(len(torque_knots)),
                 "rate_rows": _NDOF * int(len(rate_knots)),
                 "missing_torque_knots": int(broken),
@@ -1402,7 +1527,7 @@ def solve_ipopt(
             extra = guess[extra_a] * (1 - extra_s[:, None]) + guess[extra_a + 1] * extra_s[:, None]
             near_rows = program.point_clearances(extra) < program.margin + near
             active = np.vstack([active, near_rows])
-            dual["clearance"] = np.vstack([dual["clearance"], np.zeros(near_rows.shape)])
+            dual["clearance"] = np.vstack([dual["clearance"], np.zeros((len(extra), columns))])
     return IpoptResult(
         positions=guess,
         status=status,
