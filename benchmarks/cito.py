@@ -13,9 +13,9 @@ times and IPOPT iterations, what IPOPT says, the residuals ``labkit.cito.check_p
 recomputes (dynamics, worst other constraint, terminal, max f^N φ), the contact schedule
 (feet carrying more than 5 N per interval: a 0 is a flight phase), and what dominates the solve (IPOPT's own timers:
 function and derivative evaluations against the rest, MUMPS and IPOPT's steps). Then, on
-the full 12-joint quadruped in MuJoCo (``labkit.cito.track``, flat ground), whether the
-refined plan is followed: the step-up and the navigation are planned over a block and
-around an obstacle that the simulation does not have, so only the walks' rows are a test.
+the full 12-joint quadruped in MuJoCo (``labkit.cito.track`` on ``scene_robot(task)``: the
+task's block as a MuJoCo box, its obstacle as a capsule), whether the refined plan is
+followed.
 
 Target (issue 15): walk 1 m with discovery + refinement in ≤ 5 s in total on this machine.
 
@@ -42,6 +42,14 @@ Measured (2 shared cores under varying load from other jobs, OMP_NUM_THREADS=1; 
   235), a monotone barrier (358), ``neg_curv_test_tol`` 1e-10 (621 iterations at 7 ms).
 - Tracking (``labkit.cito.track`` as it stood on 2026-12-21): every refined plan fell
   within 0.6-0.9 s, the walk with a CoM RMS error of 16 cm.
+- Alone on the 2 cores (2026-12-24, one run): walk 2.17 s in all (discovery 1.56 s),
+  walk_tracked 3.34 s (within the 5 s too), jump 1.12 s, step_up 3.29 s, navigate 3.77 s.
+  Each tracked on its task's ground (``scene_robot``): walk_tracked reached its final CoM
+  within 4.3 cm (CoM RMS 2.7 cm); the 2 s walk fell at 1.87 s, the jump at 0.66 s (CoM
+  RMS 40 cm, torques at the limit in 48 % of samples), the 2 s step-up at 1.60 s (76 %),
+  the navigation at 0.98 s (its 0.2 s hop at the start, 41 %). On the step-up the first
+  front swing, 22 cm forward and 10 cm up in one interval, ends with the foot 13 cm behind
+  its reference against the block's side: swings that short are beyond the legs' PD.
 - walk_tracked (``tracked_walk``: 1 m in 3 s, N = 24, f_max = 0.4 m g, μ = 0.4; two
   handles on the gait, no schedule): discovery 3.9-5.5 s (304 iterations) + refinement
   0.5-1.2 s (16 + 18 + 15): 5.2-6.4 s with the builds, a little over the 5 s target
@@ -81,6 +89,7 @@ from labkit.cito import (  # noqa: E402
     discover,
     navigate,
     refine,
+    scene_robot,
     step_up,
     track,
     walk,
@@ -141,7 +150,7 @@ def run(name, task, model, repeats: int, tracking: bool) -> dict:
         plan = best[stage].plan
         best[f"{stage}_check"] = check_plan(plan, task, model, reference.srb_step)
     if tracking:
-        best["tracking"] = track(best["refined"].plan)
+        best["tracking"] = track(best["refined"].plan, scene_robot(task))
     return best
 
 
@@ -195,13 +204,13 @@ def main(argv=None) -> int:
         verdict = "met" if total <= 5.0 else "not met"
         print(f"\ntarget: walk 1 m, discovery + refinement ≤ 5 s: {total:.2f} s ({verdict})")
     if not args.no_tracking:
-        print("\ntracking the refined plans on the 12-joint quadruped (flat ground)")
+        print("\ntracking the refined plans on the 12-joint quadruped, each on its task's ground")
         for name, row in results.items():
             result = row["tracking"]
-            note = "" if name.startswith("walk") else " (planned over terrain the simulation lacks)"
             print(
                 f"{name:<12} {'success' if result.success else 'failure'}: {result.verdict}; "
-                f"CoM RMS {100 * result.com_rms:.1f} cm{note}"
+                f"CoM RMS {100 * result.com_rms:.1f} cm, torque at the limit "
+                f"{100 * result.saturation:.0f} % of samples"
             )
     return 0
 

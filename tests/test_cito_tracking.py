@@ -7,6 +7,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
@@ -242,6 +243,52 @@ def test_the_feet_follow_the_contact_schedule(robot, model):
     assert np.abs(knots.feet_planned[:, 0, 2] - ground).max() < 1e-12
     with pytest.raises(ValueError, match="swing"):
         track(plan, robot, swing=-0.01)
+
+
+@pytest.mark.parametrize("rise", [0.1, -0.1], ids=["up a step", "down a step"])
+def test_a_swing_changes_height_on_the_side_of_the_higher_end(model, rise):
+    """Up a step the foot reaches the higher end's height within the first half of the swing
+    and stays above it, so that it crosses an edge anywhere in the second half above the top
+    (down a step the same, mirrored); at mid-swing it is ``lift`` above that height."""
+    from labkit.cito.tracking import _FootPath
+
+    stand = stand_plan(model, duration=0.6, dt=0.1)
+    states = stand.states.copy()
+    states[4:, 14] += rise  # LF lands 10 cm higher (lower) at x(4) on
+    plan = Plan(stand.dt, states, stand.inputs)
+    contacts = np.ones(plan.knots, dtype=bool)
+    contacts[2:4] = False  # a swing over [0.2, 0.4] s
+    path = _FootPath(plan, contacts, 0, 0.04)
+    low, high = sorted([states[0, 14], states[0, 14] + rise])
+    s = np.linspace(0.0, 1.0, 201)
+    z = np.array([path.at(0.2 + 0.2 * v)[0][2] for v in s])
+    near_high = s >= 0.5 if rise > 0 else s <= 0.5
+    assert np.all(z[near_high] >= high - 1e-12)
+    assert z[100] == pytest.approx(high + 0.04, abs=1e-12)
+    assert z.min() >= low - 1e-12
+    # the velocity is the position's derivative (central differences, 1e-6 s)
+    t, h = 0.27, 1e-6
+    numeric = (path.at(t + h)[0] - path.at(t - h)[0]) / (2 * h)
+    np.testing.assert_allclose(path.at(t)[1], numeric, atol=1e-5)
+
+
+def test_a_task_scene_has_its_block_and_obstacles(model):
+    from labkit.cito import navigate, scene_robot, step_up
+
+    task = step_up(model, 0.1)
+    robot = scene_robot(task)
+    m = robot.model
+    block = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "block")
+    x0, x1, y0, y1, top = task.terrain.block
+    np.testing.assert_allclose(m.geom_size[block], [(x1 - x0) / 2, (y1 - y0) / 2, top / 2])
+    np.testing.assert_allclose(m.geom_pos[block], [(x0 + x1) / 2, (y0 + y1) / 2, top / 2])
+    assert robot.actuation == "torque"
+    around = scene_robot(navigate(model))
+    cylinder = mujoco.mj_name2id(around.model, mujoco.mjtObj.mjOBJ_GEOM, "cylinder_0")
+    assert around.model.geom_type[cylinder] == mujoco.mjtGeom.mjGEOM_CAPSULE
+    assert around.model.geom_size[cylinder, 0] == pytest.approx(navigate(model).obstacles[0, 2])
+    with pytest.raises(TypeError, match="Task"):
+        scene_robot("step up")
 
 
 def test_a_jump_of_the_reference_is_a_failure(robot, model):

@@ -16,7 +16,8 @@
   schedule, warm-started;
 - :mod:`~labkit.cito.checks` — :func:`check_plan`, every constraint recomputed on a plan;
 - :mod:`~labkit.cito.tracking` — :func:`track`, a plan run on the full 12-joint quadruped in
-  MuJoCo (feet by IK, joint PD, planned forces through Jᵀf, base feedback) → :class:`Tracking`;
+  MuJoCo (feet by IK, joint PD, planned forces through Jᵀf, base feedback) → :class:`Tracking`,
+  on the task's ground with :func:`scene_robot`;
 - :mod:`~labkit.cito.algebra` — cross products, solves and stacking for numpy and CasADi, so
   that the dynamics are written once.
 """
@@ -32,7 +33,14 @@ from labkit.cito.plan import LEGS, Plan
 from labkit.cito.refinement import EPSILONS, BigM, Refinement, refine
 from labkit.cito.task import BODY_CLEARANCE, Task, navigate, standing_height, step_up, walk
 from labkit.cito.terrain import Terrain
-from labkit.cito.tracking import LegKinematics, Tracking, TrackingGains, plan_torques, track
+from labkit.cito.tracking import (
+    LegKinematics,
+    Tracking,
+    TrackingGains,
+    plan_torques,
+    scene_robot,
+    track,
+)
 from labkit.cito.transcription import Solve, Transcription
 
 __all__ = [
@@ -67,6 +75,7 @@ __all__ = [
     "refine",
     "rotation",
     "rotation_to_euler",
+    "scene_robot",
     "standing_height",
     "step_up",
     "track",

@@ -55,9 +55,11 @@ from scipy.optimize import minimize
 
 from labkit.cito.model import euler_rates, rotation, rotation_to_euler
 from labkit.cito.plan import LEGS, Plan
+from labkit.cito.task import Task
 from labkit.robots.quadruped import Quadruped, load_quadruped
+from labkit.robots.scenes import Box, Capsule
 
-__all__ = ["LegKinematics", "Tracking", "TrackingGains", "plan_torques", "track"]
+__all__ = ["LegKinematics", "Tracking", "TrackingGains", "plan_torques", "scene_robot", "track"]
 
 #: a fall: the base's z axis more than 60° from vertical ...
 _UPRIGHT = 0.5
@@ -194,11 +196,20 @@ class _FootPath:
     Time stepping (the plan's): the force f_i(k) acts over [k dt, (k + 1) dt] and the foot
     touches at x(k + 1). On the robot a foot must stand on the ground while it pushes, so a
     stance run of intervals a … b has the foot planted at r_i(a + 1) over [a dt, (b + 1) dt];
-    a swing between two stance runs goes from the lift-off point to the next touch-down point
-    on a minimum-jerk curve in x, y and z, plus a bump 64 h s³ (1 − s)³ (h at mid-swing) with
-    h the plan's highest point above the straight line, at least ``lift``. Measured on the
-    1 m walk (N = 30, dt 0.1 s): the Hermite curve through the knots reached the ground one
-    interval late and the robot lost the stance foot at each switch.
+    a swing between two stance runs goes from the lift-off point p₀ to the next touch-down
+    point p₁, in x and y on a minimum-jerk curve; in z the change of height p₁z − p₀z on a
+    minimum-jerk curve within the half of the swing nearer the higher end (the first half up
+    a step, the second down one; on level ground none), plus a bump 64 h s³ (1 − s)³ (h at
+    mid-swing), h the plan's highest foot knot above ``max(p₀z, p₁z)``, at least ``lift``.
+    Measured on the 1 m walk (N = 30, dt 0.1 s): the Hermite curve through the knots reached
+    the ground one interval late and the robot lost the stance foot at each switch. Why the
+    apex over the higher end: on the 3 s step onto a 10 cm block the first front swing (22 cm
+    forward and 10 cm up in one 0.125 s interval) on a minimum-jerk curve in z as in x, plus a
+    4 cm bump, met the block's side 1 cm below its top and stayed there; rising in the first
+    half, it is at the top's height where it crosses the edge, but the leg, 13 cm behind its
+    reference when that swing ends, still meets the edge: swings that short are beyond the
+    joint PD. (A rise to an apex and a descent from it, each a minimum-jerk half, made the
+    level 3 s walk fall at 2.5 s: a faster lift-off and landing than the bump's.)
     """
 
     def __init__(self, plan: Plan, contacts: np.ndarray, foot: int, lift: float):
@@ -218,9 +229,8 @@ class _FootPath:
                 start = positions[k].copy() if not self.segments else self.segments[-1][3]
                 # the next stance's place, x(end + 2); a swing that ends the plan: x(N)
                 land = positions[min(end + 2, n)].copy()
-                inside = positions[k + 1 : end + 2, 2]
-                line = np.linspace(start[2], land[2], len(inside) + 2)[1:-1]
-                height = max(float(lift), float(np.max(inside - line, initial=0.0)))
+                above = positions[k + 1 : end + 2, 2] - max(start[2], land[2])
+                height = max(float(lift), float(np.max(above, initial=0.0)))
                 self.segments.append((k * dt, (end + 1) * dt, start, land, height))
             k = end + 1
         self.end = self.segments[-1][3]
@@ -236,10 +246,15 @@ class _FootPath:
                 blend, rate = _min_jerk(s)
                 position = p0 + (p1 - p0) * blend
                 velocity = (p1 - p0) * rate / length
+                # z: the change of height within the half nearer the higher end, and a bump
+                rise = p1[2] - p0[2]
+                half = 2 * s if rise > 0 else 2 * s - 1
+                blend, rate = _min_jerk(half)
+                rate *= 2.0 if 0 < half < 1 else 0.0
                 s = min(max(s, 0.0), 1.0)
-                position = position + np.array([0.0, 0.0, height * 64 * s**3 * (1 - s) ** 3])
-                bump = height * 192 * (s**2 * (1 - s) ** 3 - s**3 * (1 - s) ** 2) / length
-                velocity = velocity + np.array([0.0, 0.0, bump])
+                position[2] = p0[2] + rise * blend + height * 64 * s**3 * (1 - s) ** 3
+                bump = height * 192 * (s**2 * (1 - s) ** 3 - s**3 * (1 - s) ** 2)
+                velocity[2] = (rise * rate + bump) / length
                 return position, velocity
         return self.end, np.zeros(3)
 
@@ -690,6 +705,32 @@ def plan_torques(plan: Plan, robot: Quadruped | None = None) -> np.ndarray:
     return out
 
 
+def scene_robot(task: Task) -> Quadruped:
+    """The torque-driven quadruped (``load_quadruped(actuation="torque")``) on ``task``'s
+    ground: its block as a MuJoCo box (sharp edges where the plan's terrain rises over
+    ``terrain.edge``, 2 cm) and each obstacle cylinder as a vertical capsule of its radius
+    up to 1.5 m, so that :func:`track` follows a step-up or a navigation plan where it was
+    planned."""
+    if not isinstance(task, Task):
+        raise TypeError(f"task must be a labkit.cito.Task, got {type(task).__name__}")
+    obstacles = []
+    if task.terrain.block is not None:
+        x0, x1, y0, y1, top = task.terrain.block
+        obstacles.append(
+            Box(
+                pos=((x0 + x1) / 2, (y0 + y1) / 2, top / 2),
+                size=((x1 - x0) / 2, (y1 - y0) / 2, top / 2),
+                name="block",
+                rgba=(0.6, 0.6, 0.65, 1.0),
+            )
+        )
+    for i, (x, y, radius) in enumerate(task.obstacles):
+        obstacles.append(
+            Capsule(start=(x, y, 0.0), end=(x, y, 1.5), radius=radius, name=f"cylinder_{i}")
+        )
+    return load_quadruped(obstacles=obstacles, actuation="torque")
+
+
 def track(
     plan: Plan,
     robot: Quadruped | None = None,
@@ -701,8 +742,9 @@ def track(
     swing: float | None = 0.04,
 ) -> Tracking:
     """Run ``plan`` on ``robot`` (default ``labkit.load_quadruped(actuation="torque")`` on
-    flat ground) with the controller of the module docstring for ``duration`` s (default
-    the plan's; longer holds the final pose) and say how well it followed.
+    flat ground; :func:`scene_robot` for a task's block and obstacles) with the controller of
+    the module docstring for ``duration`` s (default the plan's; longer holds the final pose)
+    and say how well it followed.
 
     The robot's ``data`` is overwritten: it starts at the plan's first state. A foot is in
     the plan's stance when it carries more than ``contact_threshold`` N. ``tolerance`` (m):
