@@ -369,3 +369,42 @@ def test_plot_and_video(robot, model):
     assert "0 of 4 intervals" in ax.get_title()
     with pytest.raises(ValueError, match="torques"):
         plot_torque_demand(plan, np.zeros((3, 12)))
+
+
+def test_a_plan_is_posed_where_it_says(robot, model):
+    """``plan_poses`` puts the CoM on the plan's curve and the planted feet on their places
+    (the legs by IK), without touching the robot it is given; ``plan_video`` renders them."""
+    from labkit.cito import plan_poses
+    from labkit.viz.cito_tracking import plan_video
+
+    stand = stand_plan(model, duration=0.6, dt=0.1)
+    states = stand.states.copy()
+    states[:, 0] += np.linspace(0.0, 0.05, len(states))  # the body moves 5 cm forward
+    inputs = stand.inputs.copy()
+    inputs[2:4, 2] = 0.0  # LF swings over [0.2, 0.4] s
+    plan = Plan(stand.dt, states, inputs)
+    before = robot.data.qpos.copy()
+    times = np.array([0.0, 0.1, 0.3, 0.5])
+    qpos = plan_poses(plan, times, robot)
+    np.testing.assert_array_equal(robot.data.qpos, before)
+    assert qpos.shape == (4, robot.model.nq)
+    data = mujoco.MjData(robot.model)
+    for row, t in zip(qpos, times, strict=True):
+        data.qpos[:] = row
+        mujoco.mj_fwdPosition(robot.model, data)
+        k = int(round(t / plan.dt))
+        # measured: 1e-9 m after the fixed-point rounds
+        np.testing.assert_allclose(data.subtree_com[robot.base_id], plan.com[k], atol=1e-6)
+        feet = data.site_xpos[robot.foot_sites]
+        if t < 0.2 or t >= 0.4:  # LF planted
+            np.testing.assert_allclose(feet[0], plan.states[1, 12:15], atol=1e-6)
+        else:
+            assert feet[0, 2] > plan.states[1, 14] + 0.01  # mid-swing: lifted
+        np.testing.assert_allclose(feet[1:], plan.states[1, 15:24].reshape(3, 3), atol=1e-6)
+    frames = plan_video(plan, robot, fps=10, width=80, height=60)
+    assert frames.shape == (7, 60, 80, 3) and frames.dtype == np.uint8
+    assert np.any(frames[0] != frames[3])  # the body and the foot moved
+    with pytest.raises(TypeError, match="Plan"):
+        plan_video(stand_plan(model).states, robot)
+    with pytest.raises(ValueError, match="fps"):
+        plan_video(plan, robot, fps=0)

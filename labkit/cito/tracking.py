@@ -59,7 +59,15 @@ from labkit.cito.task import Task
 from labkit.robots.quadruped import Quadruped, load_quadruped
 from labkit.robots.scenes import Box, Capsule
 
-__all__ = ["LegKinematics", "Tracking", "TrackingGains", "plan_torques", "scene_robot", "track"]
+__all__ = [
+    "LegKinematics",
+    "Tracking",
+    "TrackingGains",
+    "plan_poses",
+    "plan_torques",
+    "scene_robot",
+    "track",
+]
 
 #: a fall: the base's z axis more than 60° from vertical ...
 _UPRIGHT = 0.5
@@ -551,25 +559,32 @@ class _Tracker:
             tau[3 * k : 3 * k + 3] -= self._leg(jac, k).T @ forces[k]
 
     # ---------------------------------------------------------- start
-    def start(self, knot: int = 0) -> None:
-        """Put the robot at the plan's state ``knot``, its feet moving as planned."""
+    def pose(self, com: np.ndarray, euler: np.ndarray, feet: np.ndarray) -> None:
+        """Put the robot's qpos where its CoM is ``com``, its base at ``euler`` and its feet
+        at ``feet`` (4, 3) (the legs by IK), from the stand; kinematics computed."""
         model, data = self.model, self.data
-        x0 = self.plan.states[knot]
         mujoco.mj_resetDataKeyframe(model, data, self.robot.stand_key)
-        rot = rotation(x0[3:6])
+        rot = rotation(euler)
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, rot.ravel())
-        feet = x0[12:24].reshape(4, 3)
         data.qpos[self.base_qpos + 3 : self.base_qpos + 7] = quat
         mujoco.mj_fwdPosition(model, data)  # subtree_com needs the kinematics and mj_comPos
         offset = data.subtree_com[self.base] - data.qpos[self.base_qpos : self.base_qpos + 3]
-        base = x0[0:3] - offset
+        base = com - offset
         for _ in range(6):  # the CoM moves with the legs: a few fixed-point rounds (1e-9 m)
             data.qpos[self.base_qpos : self.base_qpos + 3] = base
             data.qpos[self.qpos_adr] = self.legs.inverse((feet - base) @ rot)
             mujoco.mj_fwdPosition(model, data)
-            base = base + x0[0:3] - data.subtree_com[self.base]
+            base = base + com - data.subtree_com[self.base]
         data.qpos[self.base_qpos : self.base_qpos + 3] = base
+        mujoco.mj_fwdPosition(model, data)
+
+    def start(self, knot: int = 0) -> None:
+        """Put the robot at the plan's state ``knot``, its feet moving as planned."""
+        model, data = self.model, self.data
+        x0 = self.plan.states[knot]
+        rot = rotation(x0[3:6])
+        self.pose(x0[0:3], x0[3:6], x0[12:24].reshape(4, 3))
         data.qvel[:] = 0.0
         data.qvel[self.base_dof : self.base_dof + 3] = x0[6:9]
         data.qvel[self.base_dof + 3 : self.base_dof + 6] = rot.T @ x0[9:12]
@@ -679,6 +694,38 @@ class _Tracker:
         self._minus_jt_f(tau, jac, forces, np.flatnonzero(loaded))
         tau = np.clip(tau, -self.limits, self.limits)
         return tau, (c_d, euler_d, feet_d, stance)
+
+
+def plan_poses(
+    plan: Plan,
+    times,
+    robot: Quadruped | None = None,
+    *,
+    contact_threshold: float = 1.0,
+    swing: float | None = 0.04,
+) -> np.ndarray:
+    """The robot's ``qpos`` (T, nq) posed where the plan says at each of ``times`` (s): the CoM
+    and the base's orientation on the plan's curves, the feet on the reference :func:`track`
+    follows (the plan's schedule, ``swing``), the legs by inverse kinematics. Kinematics only,
+    to look at what a plan asks of the robot (no physics: :func:`track` says whether it can).
+    ``robot`` (default ``labkit.load_quadruped(actuation="torque")``) is not changed."""
+    if not isinstance(plan, Plan):
+        raise TypeError(f"plan must be a labkit.cito.Plan, got {type(plan).__name__}")
+    if robot is None:
+        robot = load_quadruped(actuation="torque")
+    if not isinstance(robot, Quadruped):
+        raise TypeError(f"robot must be a labkit Quadruped, got {type(robot).__name__}")
+    times = np.asarray(times, dtype=float).reshape(-1)
+    if not np.all(np.isfinite(times)):
+        raise ValueError("times must be finite seconds")
+    posed = Quadruped(robot.model)
+    poser = _Tracker(posed, plan, TrackingGains(), float(contact_threshold), swing)
+    qpos = np.empty((len(times), robot.model.nq))
+    for row, t in enumerate(times):
+        target = poser.reference.at(float(t))
+        poser.pose(target.com, target.euler, target.feet)
+        qpos[row] = posed.data.qpos
+    return qpos
 
 
 def plan_torques(plan: Plan, robot: Quadruped | None = None) -> np.ndarray:

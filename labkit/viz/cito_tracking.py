@@ -7,7 +7,10 @@
   feet the plan has on the ground: where a plan asks more than the robot has;
 * :func:`tracking_video` — the tracked motion with the plan drawn over it: the planned CoM
   as a sphere and the planned feet as dots (green while the plan has the foot in contact,
-  grey in swing), so that where the robot falls behind the plan shows in the picture.
+  grey in swing), so that where the robot falls behind the plan shows in the picture;
+* :func:`plan_video` — the plan itself on the robot, posed without physics
+  (:func:`~labkit.cito.tracking.plan_poses`), its feet marked the same way: what the
+  optimiser found, before asking whether the robot can do it.
 """
 
 from __future__ import annotations
@@ -18,13 +21,13 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from labkit.cito.plan import LEGS, Plan
-from labkit.cito.tracking import Tracking
+from labkit.cito.tracking import Tracking, _Reference, plan_poses
 from labkit.robots.quadruped import Quadruped, load_quadruped
 from labkit.viz import cameras
 from labkit.viz._renderers import add_marker, renderer
 from labkit.viz.cameras import Camera
 
-__all__ = ["plot_torque_demand", "plot_tracking", "tracking_video"]
+__all__ = ["plan_video", "plot_torque_demand", "plot_tracking", "tracking_video"]
 
 _PLANNED_COM_RGBA = np.array([0.1, 0.4, 0.9, 0.6], dtype=np.float32)
 _STANCE_RGBA = np.array([0.1, 0.75, 0.2, 0.9], dtype=np.float32)
@@ -150,31 +153,68 @@ def tracking_video(
             f"the tracking's qpos has {tracking.qpos.shape[1]} coordinates, the robot's scene "
             f"{robot.model.nq}: pass the robot it was tracked on"
         )
+    duration = tracking.times[-1] - tracking.times[0]
+    frame_times = tracking.times[0] + _frame_times(duration, fps)
+    rows = np.searchsorted(tracking.times, frame_times - 1e-9).clip(0, len(tracking.times) - 1)
+    markers = (tracking.com_planned[rows], tracking.feet_planned[rows])
+    return _frames(robot.model, tracking.qpos[rows], markers if plan else None,
+                   tracking.contacts_planned[rows], camera, width, height, shadows)  # fmt: skip
+
+
+def plan_video(
+    plan: Plan,
+    robot: Quadruped | None = None,
+    *,
+    fps: float = 30,
+    camera: Camera = "track",
+    width: int = 480,
+    height: int = 360,
+    shadows: bool = False,
+) -> np.ndarray:
+    """Frames (F, height, width, 3) uint8 of ``plan`` in real time on ``robot`` (default
+    ``labkit.load_quadruped(actuation="torque")``; ``labkit.cito.scene_robot(task)`` for a
+    task's block and obstacles), posed at each frame without physics
+    (:func:`~labkit.cito.tracking.plan_poses`), the feet marked green while the plan has them
+    push and grey in swing."""
+    if not isinstance(plan, Plan):
+        raise TypeError(f"plan must be a labkit.cito.Plan, got {type(plan).__name__}")
+    robot = load_quadruped(actuation="torque") if robot is None else robot
+    if not isinstance(robot, Quadruped):
+        raise TypeError(f"robot must be a labkit Quadruped, got {type(robot).__name__}")
+    times = _frame_times(plan.duration, fps)
+    reference = _Reference(plan, 1.0)
+    feet = np.array([reference.feet(t)[0] for t in times])
+    stance = np.array([reference.at(t).stance for t in times])
+    return _frames(robot.model, plan_poses(plan, times, robot), (None, feet), stance, camera,
+                   width, height, shadows)  # fmt: skip
+
+
+def _frame_times(duration: float, fps: float) -> np.ndarray:
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be positive, got {fps!r}")
-    model = robot.model
+    return np.arange(int(np.floor(duration * fps + 1e-9)) + 1) / fps
+
+
+def _frames(model, qpos, markers, stance, camera, width, height, shadows) -> np.ndarray:
+    """Render each row of ``qpos``; ``markers`` = (CoM rows or None, feet rows (F, 4, 3)) drawn
+    over it, the feet green where ``stance`` (F, 4) and grey elsewhere."""
     query = mujoco.MjData(model)
     cached = renderer(model, width, height)
     view = cameras.resolve(model, camera)
-    duration = tracking.times[-1] - tracking.times[0]
-    frame_times = tracking.times[0] + np.arange(int(np.floor(duration * fps + 1e-9)) + 1) / fps
-    rows = np.searchsorted(tracking.times, frame_times - 1e-9).clip(0, len(tracking.times) - 1)
-    frames = np.empty((len(rows), height, width, 3), dtype=np.uint8)
-    for index, row in enumerate(rows):
-        query.qpos[:] = tracking.qpos[row]
+    frames = np.empty((len(qpos), height, width, 3), dtype=np.uint8)
+    for index, row in enumerate(qpos):
+        query.qpos[:] = row
         mujoco.mj_forward(model, query)
         cached.update_scene(query, camera=view)
         scene = cached.scene
         scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = shadows
-        if plan:
-            add_marker(
-                scene, _SPHERE, tracking.com_planned[row], (0.04,) * 3, _UPRIGHT, _PLANNED_COM_RGBA
-            )
+        if markers is not None:
+            com, feet = markers
+            if com is not None:
+                add_marker(scene, _SPHERE, com[index], (0.04,) * 3, _UPRIGHT, _PLANNED_COM_RGBA)
             for k in range(len(LEGS)):
-                rgba = _STANCE_RGBA if tracking.contacts_planned[row, k] else _SWING_RGBA
-                add_marker(
-                    scene, _SPHERE, tracking.feet_planned[row, k], (0.035,) * 3, _UPRIGHT, rgba
-                )
+                rgba = _STANCE_RGBA if stance[index, k] else _SWING_RGBA
+                add_marker(scene, _SPHERE, feet[index, k], (0.035,) * 3, _UPRIGHT, rgba)
         cached.render(out=frames[index])
     return frames
