@@ -812,14 +812,13 @@ def _pattern(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]):
 @dataclass(frozen=True)
 class _Derivatives:
     """The clearance rows' derivatives at one iterate (:meth:`_IpoptRound._clearance`):
-    the sphere rows' ``values`` (R,), the centres' Jacobians ``jacobians`` (3S, U, 7) and
-    each row's ``centre_jacobians`` (R, 3, 7), the distance ``gradients`` (R, 3) and
+    the sphere rows' ``values`` (R,), each row's centre Jacobian ``centre_jacobians``
+    (R, 3, 7), the distance ``gradients`` (R, 3) and
     ``hessians`` (R, 3, 3) in the centre, ``row`` ``∇_q c_r`` (R, 7), each row's
     ``weights`` in its group's soft minimum (R,; ones without one) and ``group_row``, the
     constraint rows' ``∇_q h_g`` (G, 7)."""
 
     values: np.ndarray
-    jacobians: np.ndarray
     centre_jacobians: np.ndarray
     gradients: np.ndarray
     hessians: np.ndarray
@@ -856,7 +855,7 @@ class _IpoptRound:
 
     so the Hessian above takes the multipliers ``λ_g w_r`` and a 7 × 7 term per point. Why:
     IPOPT's linear algebra grows with the rows (table_clutter: 3101 sphere rows at 6 ms an
-    iteration in MUMPS; 404 groups), and the rows of one obstacle at one point are mostly
+    iteration in MUMPS against 1 ms for its 196 groups), and the rows of one obstacle at one point are mostly
     spheres of the same link at nearly the same distance (measured below, in
     :data:`SOFT_MINIMUM`).
     """
@@ -1106,10 +1105,10 @@ class _IpoptRound:
         jc = np.stack([jac[3 * self.spheres + c, self.where] for c in range(3)], axis=1)
         row = np.einsum("rc,rcj->rj", grads, jc)  # (R, 7): ∇_q c_r at the row's point
         if self.soft is None:
-            return _Derivatives(values, jac, jc, grads, hessians, row, np.ones(self.R), row)
+            return _Derivatives(values, jc, grads, hessians, row, np.ones(self.R), row)
         _, weights = self._soft_minimum(values)
         group_row = self._group_sum @ (weights[:, None] * row)
-        return _Derivatives(values, jac, jc, grads, hessians, row, weights, group_row)
+        return _Derivatives(values, jc, grads, hessians, row, weights, group_row)
 
     def _group_values(self, values):
         return values if self.soft is None else self._soft_minimum(values)[0]
