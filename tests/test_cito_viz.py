@@ -60,3 +60,26 @@ def test_top_view_draws_footholds_and_obstacles():
     plt.close("all")
     with pytest.raises(TypeError, match="labkit.cito.Task"):
         viz.top_view(_plan(), task="walk")
+
+
+def test_spline_figure_fits_the_smooth_and_misses_the_jumps():
+    """A CoM on a cubic is fit exactly; a force that switches on and off is not, and the
+    titles say by how much."""
+    model = SrbModel.from_quadruped()
+    n = 12
+    times = np.linspace(0.0, 1.2, n + 1)
+    states = np.tile(model.stand_state(0.52), (n + 1, 1))
+    states[:, 0] = 0.3 * times**3 - 0.2 * times  # a cubic: inside every spline space
+    inputs = np.zeros((n, 24))
+    inputs[:, [5, 8, 11]] = 150.0
+    inputs[::3, 2] = 200.0  # LF pushes in every third interval only
+    figure = viz.spline_figure(Plan(0.1, states, inputs), pieces=4)
+    left, right = figure.axes
+    assert left.get_title().endswith("worst 0 mm")
+    worst = float(right.get_title().split("worst ")[1].split(" N")[0])
+    assert worst > 50  # measured 153 N on these 200 N pulses
+    with pytest.raises(ValueError, match="pieces"):
+        viz.spline_figure(Plan(0.1, states, inputs), pieces=10)
+    with pytest.raises(ValueError, match="foot"):
+        viz.spline_figure(Plan(0.1, states, inputs), foot=4)
+    plt.close("all")

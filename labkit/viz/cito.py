@@ -6,7 +6,9 @@
 * :func:`plot_motion` — the CoM (x, y, z) and the feet's heights against time;
 * :func:`plan_figure` — the three above, stacked, for one plan;
 * :func:`top_view` — the CoM's path and the footholds seen from above, with the task's
-  obstacles and block.
+  obstacles and block;
+* :func:`spline_figure` — the CoM and one foot's normal force against cubic least-squares
+  splines of a few pieces: why splines suit the smooth CoM and not the forces, which jump.
 """
 
 from __future__ import annotations
@@ -14,11 +16,12 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from scipy.interpolate import make_lsq_spline
 
 from labkit.cito.plan import LEGS, Plan
 from labkit.cito.task import BODY_CLEARANCE, Task
 
-__all__ = ["gait_diagram", "plan_figure", "plot_forces", "plot_motion", "top_view"]
+__all__ = ["gait_diagram", "plan_figure", "plot_forces", "plot_motion", "spline_figure", "top_view"]
 
 
 def _check(plan) -> Plan:
@@ -127,3 +130,46 @@ def top_view(plan: Plan, task: Task | None = None, ax: Axes | None = None, thres
     ax.set_ylabel("y (m)")
     ax.legend(ncol=3, fontsize="small", loc="best")
     return ax
+
+
+def _lsq_spline(times: np.ndarray, values: np.ndarray, pieces: int):
+    """The cubic least-squares spline of ``pieces`` equal pieces through (times, values)."""
+    inner = np.linspace(times[0], times[-1], pieces + 1)
+    knots = np.concatenate([[times[0]] * 3, inner, [times[-1]] * 3])
+    return make_lsq_spline(times, values, knots, k=3)
+
+
+def spline_figure(plan: Plan, pieces: int = 6, foot: int = 0):
+    """Two panels: the CoM's x and z (m) at the knots with a cubic least-squares spline of
+    ``pieces`` equal pieces (``pieces + 3`` numbers per coordinate), and foot ``foot``'s normal
+    force f^N (N, per interval) with the same kind of spline through the intervals' middles.
+    The titles give each fit's worst error at the knots."""
+    plan = _check(plan)
+    if isinstance(pieces, bool) or not isinstance(pieces, int | np.integer) or pieces < 1:
+        raise ValueError(f"pieces must be a whole number ≥ 1, got {pieces!r}")
+    if plan.knots < pieces + 3:
+        raise ValueError(f"a plan of {plan.knots} intervals fits at most {plan.knots - 3} pieces")
+    if foot not in range(len(LEGS)):
+        raise ValueError(f"foot must be 0 … 3 ({', '.join(LEGS)}), got {foot!r}")
+    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 3), layout="constrained")
+    times, fine = plan.times, np.linspace(plan.times[0], plan.times[-1], 400)
+    worst = 0.0
+    for j, name in ((0, "x"), (2, "z")):
+        spline = _lsq_spline(times, plan.com[:, j], pieces)
+        worst = max(worst, float(np.abs(spline(times) - plan.com[:, j]).max()))
+        left.plot(times, plan.com[:, j], "o", color=f"C{j}", label=f"c_{name}, knots")
+        left.plot(fine, spline(fine), "--", color=f"C{j}", label=f"c_{name}, spline")
+    left.set(xlabel="time (s)", ylabel="CoM (m)")
+    left.set_title(f"CoM: {pieces + 3} numbers a coordinate, worst {1000 * worst:.0f} mm")
+    left.legend(fontsize="small", ncol=2)
+    middles = (times[:-1] + times[1:]) / 2
+    normal = plan.forces[:, foot, 2]
+    spline = _lsq_spline(middles, normal, pieces)
+    right.stairs(normal, times, color="C3", label=f"{LEGS[foot]} f^N, plan")
+    right.plot(fine, spline(fine), "--", color="k", label="spline")
+    right.axhline(0.0, color="0.6", lw=0.8)
+    right.set(xlabel="time (s)", ylabel="normal force (N)")
+    worst = float(np.abs(spline(middles) - normal).max())
+    right.set_title(f"{LEGS[foot]}'s force: worst {worst:.0f} N, and pulls where it is < 0")
+    right.legend(fontsize="small")
+    return figure
