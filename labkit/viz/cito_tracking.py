@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from labkit.cito.plan import LEGS, Plan
-from labkit.cito.tracking import Tracking, _Reference, plan_poses
+from labkit.cito.tracking import Tracking, plan_poses
 from labkit.robots.quadruped import Quadruped, load_quadruped
 from labkit.viz import cameras
 from labkit.viz._renderers import add_marker, renderer
@@ -182,11 +182,12 @@ def plan_video(
     if not isinstance(robot, Quadruped):
         raise TypeError(f"robot must be a labkit Quadruped, got {type(robot).__name__}")
     times = _frame_times(plan.duration, fps)
-    reference = _Reference(plan, 1.0)
-    feet = np.array([reference.feet(t)[0] for t in times])
-    stance = np.array([reference.at(t).stance for t in times])
-    return _frames(robot.model, plan_poses(plan, times, robot), (None, feet), stance, camera,
-                   width, height, shadows)  # fmt: skip
+    # the interval each frame falls in (the last one after the plan's end), and its stance
+    intervals = np.minimum(np.floor(times / plan.dt + 1e-9).astype(int), plan.knots - 1)
+    stance = plan.contacts(1.0)[intervals]
+    # the posed feet are the reference's: marked where the robot's foot sites are
+    return _frames(robot.model, plan_poses(plan, times, robot), (None, robot.foot_sites),
+                   stance, camera, width, height, shadows)  # fmt: skip
 
 
 def _frame_times(duration: float, fps: float) -> np.ndarray:
@@ -196,8 +197,9 @@ def _frame_times(duration: float, fps: float) -> np.ndarray:
 
 
 def _frames(model, qpos, markers, stance, camera, width, height, shadows) -> np.ndarray:
-    """Render each row of ``qpos``; ``markers`` = (CoM rows or None, feet rows (F, 4, 3)) drawn
-    over it, the feet green where ``stance`` (F, 4) and grey elsewhere."""
+    """Render each row of ``qpos``; ``markers`` = (CoM rows or None, feet rows (F, 4, 3) or the
+    foot sites' ids to mark where they are) drawn over it, the feet green where ``stance``
+    (F, 4) and grey elsewhere."""
     query = mujoco.MjData(model)
     cached = renderer(model, width, height)
     view = cameras.resolve(model, camera)
@@ -213,8 +215,9 @@ def _frames(model, qpos, markers, stance, camera, width, height, shadows) -> np.
             com, feet = markers
             if com is not None:
                 add_marker(scene, _SPHERE, com[index], (0.04,) * 3, _UPRIGHT, _PLANNED_COM_RGBA)
+            places = query.site_xpos[feet] if np.ndim(feet) == 1 else feet[index]
             for k in range(len(LEGS)):
                 rgba = _STANCE_RGBA if stance[index, k] else _SWING_RGBA
-                add_marker(scene, _SPHERE, feet[index, k], (0.035,) * 3, _UPRIGHT, rgba)
+                add_marker(scene, _SPHERE, places[k], (0.035,) * 3, _UPRIGHT, rgba)
         cached.render(out=frames[index])
     return frames
