@@ -14,13 +14,14 @@ from labkit.robots import Box, Capsule, FrankaArm, Quadruped, Sphere, load_arm, 
 from labkit.submission import exercise
 
 
-def check(topic: str, submission=None):
-    """Grade ``topic`` on its visible tests, print the table and the whole feedback, and
-    return the report (see :func:`labkit.grading.check`). The grader is imported only here:
-    ``import labkit`` does not load it."""
+def check(topic: str, submission=None) -> None:
+    """Grade ``topic`` on its visible tests and print the table and the whole feedback;
+    return None, so that a notebook cell shows the table only (the report itself:
+    :func:`labkit.grading.grade_topic`). The grader is imported only here: ``import
+    labkit`` does not load it."""
     from labkit.grading import check as run_check
 
-    return run_check(topic, submission)
+    run_check(topic, submission)
 
 
 __all__ = [

@@ -24,6 +24,7 @@ from labkit.cito.tracking import (  # noqa: E402
 from labkit.viz.cito_tracking import (  # noqa: E402
     plot_torque_demand,
     plot_tracking,
+    tracking_title,
     tracking_video,
 )
 
@@ -354,10 +355,27 @@ def test_bad_input(robot, model):
         track(plan, robot, gains={"com_kp": 1.0})
 
 
+def test_tracking_title_says_what_happened_in_words(robot, model):
+    from dataclasses import replace
+
+    result = track(stand_plan(model, duration=0.2), robot)
+    fell = replace(result, fell=True, fall_time=1.375, reached=False)
+    assert tracking_title(fell, "walk") == "walk, 0.2 s: fell at 1.38 s"
+    reached = replace(result, fell=False, reached=True, final_com_error=0.043)
+    assert tracking_title(reached) == "0.2 s plan: reached, 4.3 cm from the plan's final CoM"
+    missed = replace(result, fell=False, reached=False, final_com_error=0.12)
+    assert tracking_title(missed, "walk") == (
+        "walk, 0.2 s: stayed up, 12.0 cm from the plan's final CoM"
+    )
+
+
 def test_plot_and_video(robot, model):
     result = track(stand_plan(model, duration=0.2), robot)
-    figure = plot_tracking(result)
+    figure = plot_tracking(result, name="standing")
     assert len(figure.axes) == 4
+    # a title in words, not the result's repr
+    assert figure.get_suptitle() == tracking_title(result, "standing")
+    assert figure.get_suptitle().startswith("standing, 0.2 s: ")
     frames = tracking_video(result, robot, fps=10, width=80, height=60)
     assert frames.shape == (3, 60, 80, 3) and frames.dtype == np.uint8
     bare = tracking_video(result, robot, fps=10, width=80, height=60, plan=False)

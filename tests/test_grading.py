@@ -21,7 +21,7 @@ import pytest
 
 import labkit
 from labkit import submission
-from labkit.grading import check, runner
+from labkit.grading import grade_topic, runner
 from labkit.grading.cli import main
 from labkit.grading.patch import apply_patch
 from labkit.grading.runner import collect, grade
@@ -290,7 +290,7 @@ def test_watchdog_kills_what_the_time_limit_cannot_stop(tmp_path, monkeypatch):
 def test_check_runs_the_visible_tests_only(capsys):
     tests = collect(["warmup"])
     hidden = [t for t in tests if t.visibility != "visible"]
-    report = check("warmup", submission="solutions")
+    report = grade_topic("warmup", submission="solutions")
     assert (
         report.score
         == report.max_score
@@ -303,6 +303,25 @@ def test_check_runs_the_visible_tests_only(capsys):
         f"{len(hidden)} more tests ({sum(t.points for t in hidden):g} points) are run by the autograder only"
         in out
     )
+
+
+def test_check_prints_the_table_and_returns_nothing(monkeypatch, capsys):
+    # a notebook cell shows its last value as Out[]: check must leave only the table
+    import labkit.grading
+
+    class Report:
+        not_run = ()
+
+        def table(self):
+            return "the table"
+
+    calls = []
+    monkeypatch.setattr(
+        labkit.grading, "grade", lambda *args, **kwargs: calls.append(args) or Report()
+    )
+    assert labkit.check("warmup", submission="solutions") is None
+    assert labkit.grading.check("warmup") is None
+    assert len(calls) == 2 and "the table" in capsys.readouterr().out
 
 
 def test_cli_usage_errors(capsys):

@@ -328,6 +328,38 @@ def test_show_outside_a_notebook_is_harmless(capsys):
     assert "show_video: 3 frames" in out and "show_image" in out
 
 
+def test_show_videos_captions_every_video(capsys):
+    frames = np.zeros((3, H, W, 3), dtype=np.uint8)
+    assert render.show_videos({"reference": frames, "yours": frames[:2]}, fps=10) is None
+    out = capsys.readouterr().out
+    assert "'reference': 3 frames" in out and "'yours': 2 frames" in out
+    render.show_videos([frames, frames], titles=["zero torque", "your torques"])
+    assert "'your torques'" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="caption"):
+        render.show_videos([frames, frames])  # no captions
+    with pytest.raises(ValueError, match="2 videos and 1 titles"):
+        render.show_videos([frames, frames], titles=["one"])
+    with pytest.raises(ValueError, match="non-empty"):
+        render.show_videos({"": frames})
+
+
+def test_show_videos_in_a_notebook_puts_each_caption_over_its_video(monkeypatch):
+    import IPython.display
+
+    from labkit.viz import media
+
+    shown = []
+    monkeypatch.setattr(media, "_in_notebook", lambda: True)
+    monkeypatch.setattr(media, "_ffmpeg", lambda: None)  # the GIF path: no ffmpeg needed
+    monkeypatch.setattr(IPython.display, "display", lambda obj: shown.append(obj.data))
+    frames = np.zeros((2, H, W, 3), dtype=np.uint8)
+    media.show_videos({"behaviour cloning": frames, "DAgger <yours>": frames}, fps=10)
+    (page,) = shown
+    assert page.count("<td") == 2 and page.count("data:image/gif;base64,") == 2
+    assert "<div>behaviour cloning</div>" in page
+    assert "DAgger &lt;yours&gt;" in page  # captions are text, not markup
+
+
 def test_save_video_gif(tmp_path: Path):
     from PIL import Image
 

@@ -42,6 +42,10 @@ def test_reaching_video_puts_the_runs_side_by_side():
     assert not np.array_equal(frames[0, :, :80], frames[-1, :, :80])
     with pytest.raises(TypeError, match="Rollout"):
         cloning.reaching_video(task, {"q": q0})
+    # the same panels, one video per label, for media.show_videos to caption
+    videos = cloning.reaching_videos(task, runs, fps=20, width=80, height=60)
+    assert list(videos) == ["expert", "still"]
+    assert np.array_equal(np.concatenate(list(videos.values()), axis=2), frames)
 
 
 def test_reaching_poses_marks_each_target():

@@ -56,6 +56,14 @@ def test_streamlines_draw_the_field_the_demos_and_the_runs(runs):
     ]
 
 
+def test_streamlines_name_plain_rollouts_as_rollouts():
+    # (T, 2) paths of the field never went near the arm: the legend must not say so
+    ax = Figure().add_subplot()
+    paths = [np.stack([np.linspace(-80, 0, 20), np.linspace(y, 0, 20)], axis=1) for y in (60, 80)]
+    imitation.streamlines(spiral, (-100, 20, -30, 90), runs=paths, n=15, ax=ax)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["rollout"]
+
+
 def test_streamlines_follow_the_field():
     # a field along +x everywhere: every streamline segment is horizontal
     ax = Figure().add_subplot()
@@ -106,6 +114,17 @@ def test_drawing_video_draws_the_sheet(arm, runs):
     assert with_sheet[changed].mean() > bare[changed].mean() + 40  # a light sheet on the table
 
 
+def test_drawing_video_shows_the_drawing_through_the_hand(arm, runs):
+    plane = DrawingPlane()
+    options = dict(fps=10, width=W, height=H, ideal=False)
+    seen = imitation.drawing_video(arm, runs[:1], plane, **options)[-1]
+    opaque = imitation.drawing_video(arm, runs[:1], plane, hand_opacity=1.0, **options)[-1]
+    # the same frame but where the hand is: there the table and the sheet show through it
+    assert np.any(seen != opaque)
+    with pytest.raises(ValueError, match="hand_opacity"):
+        imitation.drawing_video(arm, runs[:1], plane, hand_opacity=1.5)
+
+
 def test_drawing_video_refuses_what_is_not_a_run(arm):
     with pytest.raises(TypeError, match="HandRun"):
         imitation.drawing_video(arm, [np.zeros((5, 2))], DrawingPlane())
@@ -118,3 +137,7 @@ def test_drawing_camera_looks_at_the_plane_origin():
         camera = imitation.drawing_camera(plane)
         assert np.array(camera.lookat) == pytest.approx(plane.origin)
         assert camera.elevation < 0  # from above
+    table = DrawingPlane.table()
+    lifted = imitation.drawing_camera(table, lift=0.06)
+    # 6 cm above the table and 3 cm towards the robot, at its base (the origin)
+    assert np.array(lifted.lookat) == pytest.approx(table.origin + [-0.03, 0.0, 0.06])

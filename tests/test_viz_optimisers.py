@@ -60,6 +60,13 @@ def test_figures_draw_every_joint_and_limit(problem, runs):
     assert history.axes[0].get_yscale() == "log"
 
 
+def test_run_videos_are_the_side_by_side_panels_by_label(problem, runs):
+    videos = optimisers.run_videos(problem, runs, fps=5, width=64, height=48)
+    assert list(videos) == [run.name for run in runs.runs]  # the captions, in order
+    joined = optimisers.side_by_side(problem, runs, fps=5, width=64, height=48)
+    assert np.array_equal(np.concatenate(list(videos.values()), axis=2), joined)
+
+
 def test_side_by_side_puts_runs_left_to_right(problem, runs):
     frames = optimisers.side_by_side(problem, runs, fps=5, width=64, height=48)
     # 3 s at 5 frames a second, both trajectories, one beside the other

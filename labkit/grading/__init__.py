@@ -5,8 +5,10 @@ From a notebook cell::
     labkit.check("warmup")   # grades exercises/warmup.py on the visible tests
 
 runs the visible graded tests of a topic in a subprocess (so a crash or an
-endless loop in the exercise cannot take the notebook down), prints the table
-and returns the :class:`GradeReport` (``score``, ``max_score``, ``results``).
+endless loop in the exercise cannot take the notebook down) and prints the
+table; it returns None, so that the cell shows the table and nothing else.
+:func:`grade_topic` does the same and returns the :class:`GradeReport`
+(``score``, ``max_score``, ``results``) for code that reads it.
 
 This package imports neither pytest nor MuJoCo; :mod:`labkit.grading.plugin`
 is loaded by pytest itself.
@@ -21,7 +23,7 @@ from pathlib import Path
 from labkit.grading.runner import GradeReport, GradingError, grade
 from labkit.submission import ROOT
 
-__all__ = ["GradeReport", "GradingError", "check", "check_summary", "grade"]
+__all__ = ["GradeReport", "GradingError", "check", "check_summary", "grade", "grade_topic"]
 
 
 def check_summary(report: GradeReport, topic: str, root: Path = ROOT) -> str:
@@ -45,7 +47,7 @@ def check_summary(report: GradeReport, topic: str, root: Path = ROOT) -> str:
     return "\n".join(lines)
 
 
-def check(topic: str, submission: str | os.PathLike | None = None) -> GradeReport:
+def grade_topic(topic: str, submission: str | os.PathLike | None = None) -> GradeReport:
     """Grade ``topic`` on its visible tests, print the table and return the report.
 
     ``submission`` defaults to ``$LABKIT_SUBMISSION``, else ``exercises/``.
@@ -53,3 +55,13 @@ def check(topic: str, submission: str | os.PathLike | None = None) -> GradeRepor
     report = grade(submission, [topic], visibility={"visible"})
     print(check_summary(report, topic))
     return report
+
+
+def check(topic: str, submission: str | os.PathLike | None = None) -> None:
+    """Grade ``topic`` on its visible tests and print the table; return None.
+
+    A notebook's last expression is shown as ``Out[]``: returning the report put a
+    ``GradeReport(...)`` repr under every table. :func:`grade_topic` returns it.
+    ``submission`` defaults to ``$LABKIT_SUBMISSION``, else ``exercises/``.
+    """
+    grade_topic(topic, submission)

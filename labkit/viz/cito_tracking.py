@@ -1,7 +1,8 @@
 """Pictures of notebook 06's physical check: a plan tracked on the full quadruped.
 
 * :func:`plot_tracking` — planned against tracked CoM and feet over time, the CoM error, and
-  the contact schedule of the plan against MuJoCo's contacts (a gait diagram of both);
+  the contact schedule of the plan against MuJoCo's contacts (a gait diagram of both), under
+  a title in words (:func:`tracking_title`: "walk, 2 s: fell at 1.38 s");
 * :func:`plot_torque_demand` — the joint torques the plan's forces need at each knot
   (:func:`~labkit.cito.tracking.plan_torques`) against the motors' limit, with the number of
   feet the plan has on the ground: where a plan asks more than the robot has;
@@ -27,7 +28,7 @@ from labkit.viz import cameras
 from labkit.viz._renderers import add_marker, renderer
 from labkit.viz.cameras import Camera
 
-__all__ = ["plan_video", "plot_torque_demand", "plot_tracking", "tracking_video"]
+__all__ = ["plan_video", "plot_torque_demand", "plot_tracking", "tracking_title", "tracking_video"]
 
 _PLANNED_COM_RGBA = np.array([0.1, 0.4, 0.9, 0.6], dtype=np.float32)
 _STANCE_RGBA = np.array([0.1, 0.75, 0.2, 0.9], dtype=np.float32)
@@ -44,10 +45,25 @@ def _check(tracking) -> Tracking:
     return tracking
 
 
-def plot_tracking(tracking: Tracking, figure: Figure | None = None) -> Figure:
+def tracking_title(tracking: Tracking, name: str | None = None) -> str:
+    """A short title in words for ``tracking``: ``name`` (e.g. "walk") and the plan's
+    duration, then what happened — "walk, 2 s: fell at 1.38 s", "walk, 3 s: reached, 4.3 cm
+    from the plan's final CoM", or "stayed up, 12.0 cm from …" when it missed the tolerance."""
+    tracking = _check(tracking)
+    head = f"{tracking.duration:g} s plan" if name is None else f"{name}, {tracking.duration:g} s"
+    if tracking.fell:
+        return f"{head}: fell at {tracking.fall_time:.2f} s"
+    how = "reached" if tracking.reached else "stayed up"
+    return f"{head}: {how}, {100 * tracking.final_com_error:.1f} cm from the plan's final CoM"
+
+
+def plot_tracking(
+    tracking: Tracking, figure: Figure | None = None, *, name: str | None = None
+) -> Figure:
     """Four panels against time: CoM x, y, z (tracked solid, planned dashed), the feet's
     heights (same), the CoM error ‖c − c_plan‖, and the contact schedules (plan: blue bars
-    above, MuJoCo: black bars below, one row per leg); a red line where the robot fell."""
+    above, MuJoCo: black bars below, one row per leg); a red line where the robot fell. The
+    title is :func:`tracking_title` (``name`` names the task)."""
     tracking = _check(tracking)
     figure = plt.figure(figsize=(10, 6.5)) if figure is None else figure
     axes = figure.subplots(2, 2, sharex=True)
@@ -91,7 +107,7 @@ def plot_tracking(tracking: Tracking, figure: Figure | None = None) -> Figure:
     gait_ax.invert_yaxis()
     gait_ax.set_xlabel("time (s)")
     gait_ax.set_title("contacts: plan (blue, upper), MuJoCo (black, lower)")
-    figure.suptitle(repr(tracking).splitlines()[0], fontsize="medium")
+    figure.suptitle(tracking_title(tracking, name), fontsize="medium")
     figure.tight_layout()
     return figure
 

@@ -4,7 +4,9 @@
   along the expert's (:class:`~labkit.imitation.dagger.CompoundingError`);
 * :func:`plot_data_efficiency` — success against the number of labelled episodes, behaviour
   cloning and DAgger (:class:`~labkit.imitation.dagger.DataEfficiency`);
-* :func:`reaching_video` — rollouts of the reaching task side by side, the hand's path traced.
+* :func:`reaching_videos` — a video of each rollout of the reaching task by its label, the
+  hand's path traced, for :func:`labkit.viz.media.show_videos` to show under the labels;
+* :func:`reaching_video` — the same videos joined side by side into one (for a file).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from labkit.imitation.dagger import CompoundingError, DataEfficiency
 from labkit.imitation.reaching import ReachingTask, Rollout
 from labkit.viz.cameras import Camera, look_at
 
-__all__ = ["plot_compounding_error", "plot_data_efficiency", "reaching_video"]
+__all__ = ["plot_compounding_error", "plot_data_efficiency", "reaching_video", "reaching_videos"]
 
 
 def plot_compounding_error(drift: CompoundingError, ax: Axes | None = None) -> Axes:
@@ -54,17 +56,17 @@ def plot_data_efficiency(result: DataEfficiency, ax: Axes | None = None) -> Axes
     return ax
 
 
-def reaching_video(
+def reaching_videos(
     task: ReachingTask,
     runs: Mapping[str, Rollout],
     fps: float = 20,
     camera: Camera = None,
     width: int = 320,
     height: int = 240,
-) -> np.ndarray:
-    """Frames (T, height, width · len(runs), 3): each rollout in real time (``task.dt`` per
-    step), left to right in the order given, with the hand's path traced. The default camera
-    looks at the ball from in front of the arm, so that the way over it shows."""
+) -> dict[str, np.ndarray]:
+    """Frames (T, height, width, 3) of each rollout by its label, in real time (``task.dt``
+    per step), with the hand's path traced. The default camera looks at the ball from in
+    front of the arm, so that the way over it shows."""
     from labkit.viz.render import render_trajectory
 
     if not isinstance(task, ReachingTask):
@@ -73,8 +75,8 @@ def reaching_video(
         raise TypeError("runs must map labels to Rollout objects (labkit.imitation.reaching)")
     if camera is None:
         camera = look_at(task.ball.pos, 1.3, azimuth=180.0, elevation=-20.0)
-    videos = [
-        render_trajectory(
+    return {
+        label: render_trajectory(
             task.arm,
             run.q,
             dt=task.dt,
@@ -84,6 +86,20 @@ def reaching_video(
             height=height,
             trace_site="ee",
         )
-        for run in runs.values()
-    ]
-    return np.concatenate(videos, axis=2)
+        for label, run in runs.items()
+    }
+
+
+def reaching_video(
+    task: ReachingTask,
+    runs: Mapping[str, Rollout],
+    fps: float = 20,
+    camera: Camera = None,
+    width: int = 320,
+    height: int = 240,
+) -> np.ndarray:
+    """Frames (T, height, width · len(runs), 3): the :func:`reaching_videos` joined left to
+    right in the order given, without their labels (to show them captioned, pass
+    :func:`reaching_videos` to :func:`labkit.viz.media.show_videos`)."""
+    videos = reaching_videos(task, runs, fps, camera, width, height)
+    return np.concatenate(list(videos.values()), axis=2)

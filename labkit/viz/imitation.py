@@ -5,9 +5,10 @@
   what the arm drew solid, the field's ideal path from the same start dotted);
 * :func:`drawing_video` — a video of :class:`~labkit.imitation.franka.HandRun` s on the arm,
   one after the other: the sheet of the :class:`~labkit.imitation.franka.DrawingPlane`, the
-  target, the pen's trace growing, earlier runs' traces kept in their colours;
+  target, the pen's trace growing, earlier runs' traces kept in their colours, seen through
+  a translucent hand;
 * :func:`drawing_camera` — the default camera of that video: over the pen's side of the
-  plane, looking at its origin;
+  plane, looking at the drawing and the hand above it;
 * :func:`reaching_poses` — the arm at a few configurations with the hand targets they were
   meant to reach (the correspondence problem's residuals).
 
@@ -93,9 +94,10 @@ def streamlines(
 ) -> Axes:
     """Streamlines of ``field`` ((n, 2) mm -> (n, 2) mm/s, evaluated once on an ``n × n`` grid)
     over ``bounds = (x_min, x_max, y_min, y_max)`` (mm), grey; ``demos`` (T, 2) in black;
-    ``runs`` — :class:`HandRun` s (what the arm drew solid, the ideal path ``field_xy`` dotted
-    in the same colour) or plain (T, 2) rollouts — with their starts as dots; the ``target``
-    as a star. Returns the Axes (a new figure when ``ax`` is None)."""
+    ``runs`` — :class:`HandRun` s (what the arm drew solid, labelled "on the arm", the ideal
+    path ``field_xy`` dotted in the same colour) or plain (T, 2) rollouts of the field
+    (labelled "rollout") — with their starts as dots; the ``target`` as a star. Returns the
+    Axes (a new figure when ``ax`` is None)."""
     box = np.asarray(bounds, dtype=float)
     if box.shape != (4,) or not np.all(np.isfinite(box)) or box[0] >= box[1] or box[2] >= box[3]:
         raise ValueError(
@@ -121,13 +123,21 @@ def streamlines(
     for index, demo in enumerate(demos):
         demo = _as_path(demo, "demos")
         ax.plot(*demo.T, color="k", lw=1.5, label="demonstration" if index == 0 else None)
+    labelled: set[str] = set()  # each kind of path named once in the legend
+
+    def label(name: str) -> str | None:
+        if name in labelled:
+            return None
+        labelled.add(name)
+        return name
+
     for index, run in enumerate(runs):
         colour = tuple(COLOURS[index % len(COLOURS)])
         path = _as_path(run, "runs")
-        ax.plot(*path.T, color=colour, lw=2, label="on the arm" if index == 0 else None)
-        if isinstance(run, HandRun):
-            ideal = "ideal (field)" if index == 0 else None
-            ax.plot(*run.field_xy.T, ":", color=colour, lw=1.5, label=ideal)
+        on_arm = isinstance(run, HandRun)  # a plain (T, 2) path never went near the arm
+        ax.plot(*path.T, color=colour, lw=2, label=label("on the arm" if on_arm else "rollout"))
+        if on_arm:
+            ax.plot(*run.field_xy.T, ":", color=colour, lw=1.5, label=label("ideal (field)"))
         ax.plot(*path[0], "o", color=colour, markersize=5)
     ax.plot(*np.asarray(target, dtype=float), "*", color="tab:red", markersize=12)
     ax.set(xlim=box[:2], ylim=box[2:], xlabel="x (mm)", ylabel="y (mm)", aspect="equal")
@@ -138,15 +148,17 @@ def streamlines(
 
 # ------------------------------------------------------------------- video
 def drawing_camera(
-    plane: DrawingPlane, distance: float = 0.9, centre_xy=(0.0, 0.0)
+    plane: DrawingPlane, distance: float = 0.9, centre_xy=(0.0, 0.0), lift: float = 0.0
 ) -> mujoco.MjvCamera:
     """A camera ``distance`` metres from the plane point ``centre_xy`` (mm, default the
-    origin) that sees the drawing past the arm.
+    origin) that sees the drawing past the arm; with ``lift`` (m) it looks at a point that far
+    off the plane on the pen's side and half as far towards the robot, so that the hand and
+    the forearm above the drawing are in the picture too.
 
-    A plane whose pen side faces away from the robot (a table) is seen from in front and to
-    the right of it, 50° from above, looking back at the robot: the pen's hand hides less of
-    the drawing than from behind it. A plane whose pen side faces the robot (a wall) is seen
-    from the robot's right, between the plane's normal and the plane itself."""
+    A plane whose pen side faces away from the robot (a table) is seen from in front of it and
+    35° to the robot's left, 50° from above, looking back at the robot. A plane whose pen side
+    faces the robot (a wall) is seen from the robot's right, between the plane's normal and
+    the plane itself."""
     towards_robot = -np.append(plane.origin[:2], 0.0)
     towards_robot /= max(np.linalg.norm(towards_robot), 1e-9)
     if plane.normal @ towards_robot > 0.5:  # a wall facing the robot
@@ -155,9 +167,10 @@ def drawing_camera(
         azimuth = np.degrees(np.arctan2(forward[1], forward[0]))
         elevation = np.degrees(np.arcsin(np.clip(forward[2], -1.0, 1.0)))
     else:
-        azimuth = np.degrees(np.arctan2(towards_robot[1], towards_robot[0])) - 30.0
+        azimuth = np.degrees(np.arctan2(towards_robot[1], towards_robot[0])) + 35.0
         elevation = -50.0
-    return look_at(plane.to_world(centre_xy), distance, float(azimuth), float(elevation))
+    point = plane.to_world(centre_xy) + lift * (plane.normal + 0.5 * towards_robot)
+    return look_at(point, distance, float(azimuth), float(elevation))
 
 
 def _polyline(scene: mujoco.MjvScene, points: np.ndarray, rgba, width: float = 3.0) -> None:
@@ -189,6 +202,23 @@ def _sheet(scene, plane: DrawingPlane, lower: np.ndarray, upper: np.ndarray) -> 
     add_marker(scene, mujoco.mjtGeom.mjGEOM_BOX, centre, half, frame, _SHEET_RGBA)
 
 
+def _hand_geoms(model: mujoco.MjModel, body: int) -> np.ndarray:
+    """Ids of the geoms of ``body`` and of every body below it (the hand and its fingers)."""
+    below = {body}
+    for child in range(body + 1, model.nbody):  # MuJoCo numbers parents before children
+        if model.body_parentid[child] in below:
+            below.add(child)
+    return np.flatnonzero(np.isin(model.geom_bodyid, sorted(below)))
+
+
+def _fade(scene: mujoco.MjvScene, geoms: np.ndarray, opacity: float) -> None:
+    """Set the opacity of the scene's copies of the model's ``geoms``."""
+    for index in range(scene.ngeom):
+        geom = scene.geoms[index]
+        if geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and geom.objid in geoms:
+            geom.rgba[3] = opacity
+
+
 def drawing_video(
     arm: FrankaArm,
     runs: HandRun | Sequence[HandRun],
@@ -201,26 +231,34 @@ def drawing_video(
     ideal: bool = True,
     sheet: bool = True,
     shadows: bool = False,
+    hand_opacity: float = 0.35,
 ) -> np.ndarray:
     """Frames (N, height, width, 3) uint8 of the ``runs`` of ``arm`` on ``plane`` one after
     the other at ``fps`` frames per second of run time: the arm at its recorded joint angles,
     the pen's trace so far in the run's colour, earlier runs' traces kept; with ``ideal`` the
     field's ideal path of each run in dark grey, with ``sheet`` a sheet on the plane under
-    what is drawn; the target (the plane's origin) as a red dot. ``camera`` defaults to
-    :func:`drawing_camera` framing the sheet. Kinematics only (the runs were simulated already); ``arm``'s
-    state is not changed."""
+    what is drawn; the target (the plane's origin) as a red dot. The hand and its fingers are
+    drawn with ``hand_opacity`` (1: opaque): the hand is a capsule 18 cm long and 8 cm thick
+    over the pen, notebook 04's drawing 4.5 × 3.8 cm, and an opaque hand hid most of it from
+    every side tried.
+    ``camera`` defaults to :func:`drawing_camera` framing the sheet and the hand. Kinematics
+    only (the runs were simulated already); ``arm``'s state is not changed."""
     runs = _as_runs(runs)
     if not isinstance(plane, DrawingPlane):
         raise TypeError(f"plane must be a DrawingPlane, got {type(plane).__name__}")
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be positive, got {fps!r}")
+    if not 0.0 <= hand_opacity <= 1.0:
+        raise ValueError(f"hand_opacity must be in [0, 1], got {hand_opacity!r}")
     model = arm.model
+    hand = _hand_geoms(model, model.site_bodyid[arm.ee_site])
     cached = renderer(model, width, height)
     drawn = np.concatenate([np.concatenate([r.plane_xy, r.field_xy]) for r in runs])
     lower, upper = drawn.min(axis=0) - _MARGIN, drawn.max(axis=0) + _MARGIN
-    if camera is None:  # framing the sheet: 0.9 m away for 0.2 m of drawing
+    if camera is None:  # the sheet, the hand and the forearm: 0.6 m for a 0.13 m sheet
         size = plane.scale * float(np.linalg.norm(upper - lower))
-        camera = drawing_camera(plane, float(np.clip(3.2 * size, 0.4, 2.0)), (lower + upper) / 2)
+        distance = float(np.clip(4.7 * size, 0.5, 2.0))
+        camera = drawing_camera(plane, distance, (lower + upper) / 2, lift=0.06)
     view = cameras.resolve(model, camera)
     query = mujoco.MjData(model)
     query.qpos[:], query.mocap_pos[:] = arm.data.qpos, arm.data.mocap_pos
@@ -241,6 +279,8 @@ def drawing_video(
             scene = cached.scene
             scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
             scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = shadows
+            if hand_opacity < 1.0:
+                _fade(scene, hand, hand_opacity)
             if sheet:
                 _sheet(scene, plane, lower, upper)
             add_marker(

@@ -1,16 +1,22 @@
 """Showing and saving what :mod:`labkit.viz.render` made: images and videos in a notebook
-(mediapy), ``.mp4`` through ffmpeg or ``.gif`` through Pillow."""
+(mediapy), ``.mp4`` through ffmpeg or ``.gif`` through Pillow.
+
+:func:`show_videos` shows several videos side by side, each under its caption in words
+("zero torque", "your torques"): where a notebook compares runs, the reader sees which is
+which without counting panels.
+"""
 
 from __future__ import annotations
 
+import html
 import io
 import shutil
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["save_video", "show_image", "show_video"]
+__all__ = ["save_video", "show_image", "show_video", "show_videos"]
 
 
 def _in_notebook() -> bool:
@@ -67,6 +73,76 @@ def show_video(frames: np.ndarray | Sequence[np.ndarray], fps: float = 30) -> No
         _gif_bytes(video, fps), video.shape[2], video.shape[1], fmt="gif", pixelated=False
     )
     display(HTML(html))
+
+
+def show_videos(
+    videos: Mapping[str, np.ndarray] | Sequence[np.ndarray],
+    titles: Sequence[str] | None = None,
+    fps: float = 30,
+    columns: int | None = None,
+) -> None:
+    """Show several videos side by side in a notebook, each with its caption above it;
+    outside one, print a one-line note per video.
+
+    ``videos`` maps captions to frames (N, height, width, 3), or is a sequence of frames
+    with one caption each in ``titles`` (required then: a video without a caption is what
+    this function exists to avoid). ``columns`` videos a row (default: all in one row). Each
+    video loops on its own, so videos of different lengths are fine. H.264 through
+    ``ffmpeg`` when available, otherwise animated GIFs made with Pillow.
+    """
+    if isinstance(videos, Mapping):
+        captions = list(videos) if titles is None else list(titles)
+        clips = [_as_frames(v) for v in videos.values()]
+    else:
+        if titles is None:
+            raise ValueError("show_videos needs a caption per video: pass titles=[...]")
+        captions, clips = list(titles), [_as_frames(v) for v in videos]
+    if not clips or len(captions) != len(clips):
+        raise ValueError(
+            f"show_videos needs one caption per video, got {len(clips)} videos and "
+            f"{len(captions)} titles"
+        )
+    if not all(isinstance(c, str) and c.strip() for c in captions):
+        raise ValueError(f"each caption must be a non-empty string, got {captions!r}")
+    if columns is not None and not (isinstance(columns, int) and columns >= 1):
+        raise ValueError(f"columns must be a positive integer, got {columns!r}")
+    if not _in_notebook():
+        for caption, video in zip(captions, clips, strict=True):
+            print(
+                f"show_videos: {caption!r}: {len(video)} frames of {video.shape[2]}×"
+                f"{video.shape[1]} at {fps:g} frames/s (shown only in a notebook)"
+            )
+        return
+    import mediapy
+    from IPython.display import HTML, display
+
+    h264 = _ffmpeg() is not None
+    cells = []
+    for caption, video in zip(captions, clips, strict=True):
+        height, width = video.shape[1:3]
+        title = html.escape(caption)  # mediapy puts the title into the HTML as it is
+        if h264:
+            data = mediapy.compress_video(video, fps=fps)
+            cells.append(mediapy.html_from_compressed_video(data, width, height, title=title))
+        else:
+            data = _gif_bytes(video, fps)
+            cells.append(
+                mediapy.html_from_compressed_image(
+                    data, width, height, title=title, fmt="gif", pixelated=False
+                )
+            )
+    per_row = len(cells) if columns is None else columns
+    rows = [cells[i : i + per_row] for i in range(0, len(cells), per_row)]
+    display(
+        HTML(
+            "".join(
+                '<table style="border-spacing:0px;"><tr>'
+                + "".join(f'<td style="padding:1px;">{cell}</td>' for cell in row)
+                + "</tr></table>"
+                for row in rows
+            )
+        )
+    )
 
 
 def save_video(

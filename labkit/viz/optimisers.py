@@ -11,8 +11,9 @@ grader's re-check, side by side.
 * :func:`plot_limit_usage` — ``|q̇| / limit``, ``|τ| / limit`` and ``|τ̇| / limit`` of one
   trajectory at every knot, joint by joint (the limit at 1);
 * :func:`plot_objectives` — objective (or merit) against iteration for labelled histories;
-* :func:`side_by_side` — one video of several trajectories of a problem, left to right, in
-  real time.
+* :func:`run_videos` — a video of each trajectory of a problem in real time, by its label,
+  for :func:`labkit.viz.media.show_videos` to show side by side under the labels;
+* :func:`side_by_side` — the same videos joined into one, left to right (for a file).
 
 Every ``plot_*`` function returns its matplotlib Figure (drawn into ``figure`` when one is
 given, else a new pyplot figure).
@@ -43,6 +44,7 @@ __all__ = [
     "plot_joint_trajectories",
     "plot_limit_usage",
     "plot_objectives",
+    "run_videos",
     "side_by_side",
     "timed",
 ]
@@ -262,21 +264,20 @@ def plot_objectives(
     return figure
 
 
-def side_by_side(
+def run_videos(
     problem: TrajectoryProblem,
     runs: Comparison | Mapping[str, np.ndarray],
     fps: float = 20,
     camera: str | None = "front",
     width: int = 240,
     height: int = 180,
-) -> np.ndarray:
-    """Frames (T, height, width · runs, 3) of every run, left to right in the order given,
-    each played in real time (``dt`` between knots) with the hand's path traced."""
+) -> dict[str, np.ndarray]:
+    """Frames (T, height, width, 3) of every run by its label, in the order given, each
+    played in real time (``dt`` between knots) with the hand's path traced."""
     from labkit.viz.render import render_trajectory
 
-    runs = _runs(problem, runs)
-    videos = [
-        render_trajectory(
+    return {
+        label: render_trajectory(
             problem.arm,
             positions,
             dt=problem.dt,
@@ -286,6 +287,20 @@ def side_by_side(
             height=height,
             trace_site="ee",
         )
-        for positions in runs.values()
-    ]
-    return np.concatenate(videos, axis=2)
+        for label, positions in _runs(problem, runs).items()
+    }
+
+
+def side_by_side(
+    problem: TrajectoryProblem,
+    runs: Comparison | Mapping[str, np.ndarray],
+    fps: float = 20,
+    camera: str | None = "front",
+    width: int = 240,
+    height: int = 180,
+) -> np.ndarray:
+    """Frames (T, height, width · runs, 3): the :func:`run_videos` joined left to right in
+    the order given, without their labels (to show them captioned, pass
+    :func:`run_videos` to :func:`labkit.viz.media.show_videos`)."""
+    videos = run_videos(problem, runs, fps, camera, width, height)
+    return np.concatenate(list(videos.values()), axis=2)

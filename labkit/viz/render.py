@@ -13,8 +13,9 @@ set); :func:`backend` says which one is in use.
 * :func:`run_video` — a video of a recorded closed-loop run (:mod:`labkit.reactive`).
 * :func:`show_image`, :func:`show_video` — display in a notebook (Jupyter,
   Colab); outside one they print a one-line note and do nothing else;
+  :func:`show_videos` — several videos side by side, each under its caption;
   :func:`save_video` — ``.mp4`` (needs ``ffmpeg``) or ``.gif`` (Pillow only).
-  These three live in :mod:`labkit.viz.media`, and :func:`look_at` in
+  These four live in :mod:`labkit.viz.media`, and :func:`look_at` in
   :mod:`labkit.viz.cameras`; they are part of this module's names, so that a
   notebook needs only ``render``.
 
@@ -49,7 +50,7 @@ from labkit.viz._gl import backend, backend_report
 from labkit.viz._renderers import TRACE_RGBA, close, draw, renderer
 from labkit.viz._renderers import _renderers as _renderers  # the cache, for tests
 from labkit.viz.cameras import WORKSPACE_CAMERA, Camera, look_at
-from labkit.viz.media import save_video, show_image, show_video
+from labkit.viz.media import save_video, show_image, show_video, show_videos
 
 __all__ = [
     "Camera",
@@ -66,6 +67,7 @@ __all__ = [
     "save_video",
     "show_image",
     "show_video",
+    "show_videos",
     "simulate_video",
 ]
 
