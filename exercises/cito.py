@@ -72,7 +72,7 @@ def srb_step(model: SrbModel, x, u, dt: float):
     Graded: equal to the grader's step; energy-like drift of a free flight smaller than
     explicit Euler's.
     """
-    raise NotImplementedError("implement srb_step in exercises/cito.py (hint: rates = srb_dynamics(model, x, u); the new velocities from rates[6:12] and rates[24:36]; then the positions from them)")
+    raise NotImplementedError("implement srb_step in exercises/cito.py (hint: evaluate the continuous dynamics once at (x, u); step the velocities with their rates first, then the positions with the new velocities)")
 
 
 def contact_invariant_cost(x_next, u, gaps):

@@ -92,7 +92,7 @@ def dmp_fit(t, x, n_basis: int = 30, stiffness: float = 100.0, alpha: float = 4.
     Graded: the grader rolls your primitive out with its own integrator; it must retrace the
     demonstration (several LASA shapes).
     """
-    raise NotImplementedError("implement dmp_fit in exercises/imitation.py (hint: v = np.gradient(x, t, axis=0) and a = np.gradient(v, t, axis=0); one weight per basis and dimension, weighted by ψᵢ(s) over all samples)")
+    raise NotImplementedError("implement dmp_fit in exercises/imitation.py (hint: the demonstration's velocity and acceleration by differentiating it twice in time (np.gradient along the samples); one weight per basis and dimension, weighted by ψᵢ(s) over all samples)")
 
 
 def obstacle_coupling(x, v, obstacle, gain: float = 1000.0, beta: float = 2.0) -> np.ndarray:
@@ -196,7 +196,7 @@ def gmm_em(
     finds the components of data drawn from a known mixture; the same ``rng`` seed gives the
     same fit, and the fit uses ``rng`` (not NumPy's global generator).
     """
-    raise NotImplementedError("implement gmm_em in exercises/imitation.py (hint: rng.choice(n, components, replace=False) picks the initial means; loop E-step, record the log-likelihood, M-step, and test the gain)")
+    raise NotImplementedError("implement gmm_em in exercises/imitation.py (hint: the initial means are distinct data points drawn with rng (none twice); loop E-step, record the log-likelihood, M-step, and test the gain)")
 
 
 def gmr(gmm: Gmm, x, inputs: int) -> np.ndarray:

@@ -83,7 +83,7 @@ def srb_step(model: SrbModel, x, u, dt: float):
     Graded: equal to the grader's step; energy-like drift of a free flight smaller than
     explicit Euler's.
     """
-    # BEGIN SOLUTION hint: rates = srb_dynamics(model, x, u); the new velocities from rates[6:12] and rates[24:36]; then the positions from them
+    # BEGIN SOLUTION hint: evaluate the continuous dynamics once at (x, u); step the velocities with their rates first, then the positions with the new velocities
     rates = srb_dynamics(model, x, u)
     c_dot = x[6:9] + dt * rates[6:9]
     omega = x[9:12] + dt * rates[9:12]

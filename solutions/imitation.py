@@ -89,7 +89,7 @@ def dmp_fit(t, x, n_basis: int = 30, stiffness: float = 100.0, alpha: float = 4.
     Graded: the grader rolls your primitive out with its own integrator; it must retrace the
     demonstration (several LASA shapes).
     """
-    # BEGIN SOLUTION hint: v = np.gradient(x, t, axis=0) and a = np.gradient(v, t, axis=0); one weight per basis and dimension, weighted by ψᵢ(s) over all samples
+    # BEGIN SOLUTION hint: the demonstration's velocity and acceleration by differentiating it twice in time (np.gradient along the samples); one weight per basis and dimension, weighted by ψᵢ(s) over all samples
     t = np.asarray(t, dtype=float).ravel()
     x = _samples(x, "x")
     if len(t) != len(x) or len(t) < 3 or np.any(np.diff(t) <= 0):
@@ -272,7 +272,7 @@ def gmm_em(
     finds the components of data drawn from a known mixture; the same ``rng`` seed gives the
     same fit, and the fit uses ``rng`` (not NumPy's global generator).
     """
-    # BEGIN SOLUTION hint: rng.choice(n, components, replace=False) picks the initial means; loop E-step, record the log-likelihood, M-step, and test the gain
+    # BEGIN SOLUTION hint: the initial means are distinct data points drawn with rng (none twice); loop E-step, record the log-likelihood, M-step, and test the gain
     z = _samples(data, "data")
     n, d = z.shape
     if not 1 <= components <= n:

@@ -6,8 +6,10 @@ import ast
 import json
 import subprocess
 import sys
+import tempfile
 import textwrap
 import types
+from pathlib import Path
 
 import pytest
 
@@ -192,6 +194,31 @@ def test_bundle_holds_no_solution_text(bundle):
         planted.unlink()
 
 
+def test_hints_name_the_idea_not_a_line():
+    """No stub's hint quotes its block's code; a hint that does is found (planted)."""
+    assert release.hint_leaks() == []
+    source = (
+        "def f(x):\n"
+        "    # BEGIN SOLUTION hint: y = np.cumsum(x, axis=0) then return y\n"
+        "    y = np.cumsum(x, axis=0)\n"
+        "    return y\n"
+        "    # END SOLUTION\n"
+        "def g(x, rng):\n"
+        "    # BEGIN SOLUTION hint: draw rng.random() first; cKDTree for neighbours\n"
+        "    u = rng.random()\n"
+        "    return cKDTree(x).query(x, k=u)\n"
+        "    # END SOLUTION\n"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "solutions").mkdir()
+        (Path(tmp) / "solutions" / "t.py").write_text(source)
+        leaks = release.hint_leaks(Path(tmp))
+    assert [(x.path, x.text) for x in leaks] == [
+        ("solutions/t.py:2 hint", "np.cumsum(x,axis=0)"),
+        ("solutions/t.py:2 hint", "y=np.cumsum(x,axis=0)"),
+    ]  # an API named in a hint is not a leak
+
+
 def test_bundle_layout(bundle):
     out, _ = bundle
     assert not (out / "solutions").exists()
@@ -303,10 +330,54 @@ def test_bundle_ships_no_name_that_only_hidden_tests_use(bundle):
         assert not names & set(removed), (path.name, sorted(names & set(removed)))
 
 
+def _hidden_data_names() -> set[str]:
+    """The names hidden tests give their own data: the keys of the files in hidden_data/ and
+    every ``name=`` identifier (``table_wall``; a geom's one-word label like "wall" is too
+    common to look for) of a graded test that the release strips with its hidden tests."""
+    import numpy as np
+
+    names = set()
+    for path in sorted((ROOT / release.HIDDEN_DATA).glob("*.npz")):
+        with np.load(path) as data:
+            names.update(data.files)
+    for path in sorted((ROOT / "tests" / "graded").glob("test_*.py")):
+        source = path.read_text()
+        text, _ = strip_hidden_tests(source)
+        kept = ast.dump(ast.parse(text or ""))
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.keyword) and node.arg == "name":
+                value = node.value
+                if (
+                    isinstance(value, ast.Constant)
+                    and "_" in str(value.value)
+                    and repr(value.value) not in kept
+                ):
+                    names.add(value.value)
+    return names
+
+
+def test_bundle_ships_no_data_that_only_hidden_tests_use(bundle):
+    """A hidden problem's name (``table_wall``) and its data are nowhere in the release: not in
+    the library, its data files, the notebooks nor the visible tests."""
+    out, _ = bundle
+    assert not (out / release.HIDDEN_DATA).exists()
+    names = _hidden_data_names()
+    assert "table_wall" in names  # the check is not vacuous
+    for path in sorted(p for p in out.rglob("*") if p.is_file()):
+        data = path.read_bytes()
+        if path.suffix == ".npz":  # keys live in the zip's member names
+            import zipfile
+
+            with zipfile.ZipFile(path) as archive:
+                data = " ".join(archive.namelist()).encode()
+        found = sorted(n for n in names if n.encode() in data)
+        assert not found, f"{path.relative_to(out)} holds what only hidden tests use: {found}"
+
+
 def test_bundle_readme_is_for_students(bundle):
     out, _ = bundle
     readme = (out / "README.md").read_text()
-    assert "labkit check warmup" in readme and "pip install -e ." in readme
+    assert "labkit check warmup" in readme and 'pip install -e ".[lab]"' in readme
     assert "Hidden tests" in readme
     for word in ("solutions/", "Instructors", "labkit release", "autograder.zip"):
         assert word not in readme, word

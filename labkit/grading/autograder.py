@@ -13,7 +13,8 @@ into ``/autograder/source``. At its root:
   ``/autograder/results/results.json``;
 - the project: ``labkit/``, ``models/``, ``exercises/`` (the stubs: the
   interface), every graded test (hidden ones included), ``conftest.py``,
-  ``pyproject.toml``, ``README.md`` and ``autograder.json`` (the topics).
+  ``pyproject.toml``, ``README.md``, the data only hidden tests read
+  (``tests/graded/hidden_data/``) and ``autograder.json`` (the topics).
   Never ``solutions/``.
 
 Both scripts read ``$LABKIT_AUTOGRADER_ROOT`` (default ``/autograder``) for
@@ -34,6 +35,8 @@ import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from labkit.grading import release
+from labkit.grading.paths import scrub_paths
 from labkit.grading.plugin import VISIBILITIES
 from labkit.submission import ROOT
 
@@ -89,6 +92,9 @@ def _stage(target: Path, root: Path, topics: Sequence[str]) -> None:
     graded.mkdir(parents=True)
     for topic in topics:
         shutil.copy2(root / "tests" / "graded" / f"test_{topic}.py", graded)
+    hidden_data = root / release.HIDDEN_DATA
+    if hidden_data.is_dir():  # what only hidden tests read; the student release leaves it out
+        shutil.copytree(hidden_data, target / release.HIDDEN_DATA, ignore=_IGNORED)
     (target / CONFIG).write_text(json.dumps({"format": 1, "topics": list(topics)}, indent=2) + "\n")
     (target / "setup.sh").write_text(SETUP_SH)
     (target / "run_autograder").write_text(RUN_AUTOGRADER)
@@ -98,7 +104,6 @@ def build_autograder(
     out: str | Path, topics: Sequence[str] | None = None, root: str | Path = ROOT
 ) -> Path:
     """Write the Gradescope bundle for ``topics`` (default: every graded topic) to ``out``."""
-    from labkit.grading import release
     from labkit.grading.runner import graded_topics
 
     root = Path(root).resolve()
@@ -115,6 +120,7 @@ def build_autograder(
         _stage(stage, root, topics)
         if (root / "solutions").is_dir():
             leaks = release.find_leaks(stage, release.solution_secrets(root))
+            leaks += release.hint_leaks(root)
             if leaks:
                 raise ValueError(
                     f"the bundle would contain solution text: {leaks[0].path}: {leaks[0].text}"
@@ -200,7 +206,9 @@ def run(autograder_root: str | Path, source: Path | None = None) -> dict:
         results = {
             "score": 0.0,
             "execution_time": round(time.monotonic() - started, 3),
-            "output": f"the autograder could not grade this submission: {type(error).__name__}: {error}",
+            "output": scrub_paths(
+                f"the autograder could not grade this submission: {type(error).__name__}: {error}"
+            ),
             "tests": [],
         }
     out.parent.mkdir(parents=True, exist_ok=True)

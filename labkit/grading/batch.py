@@ -6,11 +6,22 @@ of ``SUBMISSIONS`` (a folder or a ``.zip`` per student; the name, without
 same maximum. ``N`` submissions are graded at once (each in processes of its
 own). The gradebook and the summary are sorted by student id, whatever order
 the grading finished in, so the same folder always gives the same files.
+
+Two entries for one id (``alice/`` and ``alice.zip``, also ``Alice.zip``: ids
+that differ only in case) are graded neither: each gets a row whose error
+names both, and the summary lists them (before issue 24 the last one graded
+overwrote the other: alice's 17 became 0). A file graded under a corrected
+name (``Warmup (1).py``) is noted in the gradebook's ``error`` column and the
+student's ``results.json``; a submission with nothing to grade gets the reason
+there, and a ``results.json`` of zeros saying it. No path of this machine is
+written (:func:`~labkit.grading.feedback.scrub_paths`).
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
+import json
 import os
 import statistics
 import sys
@@ -21,19 +32,34 @@ from pathlib import Path
 from typing import TextIO
 
 from labkit.grading.archive import SubmissionArchiveError, open_submission
+from labkit.grading.paths import scrub_paths
 from labkit.grading.runner import CollectedTest, GradeReport, collect, grade, graded_topics
 from labkit.submission import ROOT
 
-__all__ = ["StudentGrade", "grade_all", "students", "summary", "write_gradebook"]
+__all__ = [
+    "StudentGrade",
+    "duplicates",
+    "grade_all",
+    "students",
+    "summary",
+    "write_gradebook",
+]
+_COUNTS = {2: "two", 3: "three", 4: "four"}
 
 
 @dataclass
 class StudentGrade:
-    """One student's grade, or why there is none (``error``)."""
+    """One student's grade, or why there is none (``error``), and the notes on its files."""
 
     student: str
     report: GradeReport | None
     error: str = ""
+    notes: tuple[str, ...] = ()
+
+    @property
+    def remarks(self) -> str:
+        """The gradebook's ``error`` column: the error, then the notes."""
+        return "; ".join(text for text in (self.error, *self.notes) if text)
 
     def score_of(self, test: CollectedTest) -> float:
         if self.report is None:
@@ -46,16 +72,44 @@ class StudentGrade:
 
 
 def students(folder: str | os.PathLike) -> list[tuple[str, Path]]:
-    """``(student id, path)`` of every folder and ``.zip`` file in ``folder``, sorted by id."""
+    """``(student id, path)`` of every folder and ``.zip`` file in ``folder``, sorted by id
+    (then by name: ``alice/`` before ``alice.zip``; see :func:`duplicates`)."""
     found = []
-    for path in sorted(Path(folder).iterdir()):
+    for path in Path(folder).iterdir():
         if path.name.startswith("."):
             continue
         if path.is_dir():
             found.append((path.name, path))
         elif path.suffix.lower() == ".zip":
             found.append((path.stem, path))
-    return found
+    return sorted(found, key=lambda entry: (entry[0], entry[1].name))
+
+
+def _entry_name(path: Path) -> str:
+    return f"{path.name}/" if path.is_dir() else path.name
+
+
+def duplicates(entries: list[tuple[str, Path]]) -> dict[Path, str]:
+    """The entries that share a student id with another (ids equal but for case count too),
+    each with the error its gradebook row gets: "two submissions for alice: alice/ and
+    alice.zip; keep one"."""
+    groups: dict[str, list[tuple[str, Path]]] = {}
+    for student, path in entries:
+        groups.setdefault(student.casefold(), []).append((student, path))
+    clashes = {}
+    for group in groups.values():
+        if len(group) < 2:
+            continue
+        names = [_entry_name(path) for _, path in group]
+        listed = ", ".join(names[:-1]) + f" and {names[-1]}"
+        ids = sorted({student for student, _ in group})
+        case = " (ids that differ only in case)" if len(ids) > 1 else ""
+        message = (
+            f"{_COUNTS.get(len(group), len(group))} submissions for {' / '.join(ids)}: "
+            f"{listed}{case}; keep one (neither was graded)"
+        )
+        clashes.update({path: message for _, path in group})
+    return clashes
 
 
 class _Progress:
@@ -91,17 +145,27 @@ def grade_all(
     """Grade every submission in ``folder``; the tests and the grades (sorted by student).
 
     With ``results_dir``, each student's Gradescope ``results.json`` is written
-    to ``results_dir/<student>/results.json``.
+    to ``results_dir/<student>/results.json`` (for a submission that could not be
+    graded: zero points on every test, with the reason). Entries that share an id
+    (:func:`duplicates`) are not graded.
     """
     root = Path(root).resolve()
     topics = list(topics or graded_topics(root))
     tests = collect(topics, root, time_scale or 1.0)
     entries = students(folder)
+    clashes = duplicates(entries)
     bar = _Progress(len(entries), progress)
+
+    def write(student: str, results: dict) -> None:
+        if results_dir is not None:
+            out = Path(results_dir) / student / "results.json"
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(json.dumps(results, indent=2) + "\n")
 
     def one(student: str, path: Path) -> StudentGrade:
         try:
             with open_submission(path, topics) as submission:
+                notes = submission.notes
                 report = grader(
                     submission,
                     topics,
@@ -111,25 +175,57 @@ def grade_all(
                     processes=max(1, (os.cpu_count() or 1) // max(1, jobs)),
                 )
         except (SubmissionArchiveError, ValueError, OSError) as error:
-            return StudentGrade(student, None, str(error))
-        if results_dir is not None:
-            report.write_gradescope(Path(results_dir) / student / "results.json")
-        return StudentGrade(student, report)
+            message = scrub_paths(str(error))
+            write(student, _ungraded(tests, message))
+            return StudentGrade(student, None, message)
+        # a grader of its own may not carry them
+        report = dataclasses.replace(report, notes=tuple(dict.fromkeys((*report.notes, *notes))))
+        write(student, report.to_gradescope())
+        return StudentGrade(student, report, notes=tuple(scrub_paths(n) for n in notes))
 
-    grades: dict[str, StudentGrade] = {}
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        futures = {pool.submit(one, student, path): student for student, path in entries}
-        for future in as_completed(futures):
-            student = futures[future]
-            grades[student] = future.result()
+    grades: dict[int, StudentGrade] = {}  # by entry: two entries of one id never overwrite
+    for index, (student, path) in enumerate(entries):
+        if path in clashes:  # written once here, not by two threads at once
+            write(student, _ungraded(tests, clashes[path]))
+            grades[index] = StudentGrade(student, None, clashes[path])
             bar.step(student)
-    return tests, [grades[student] for student, _ in entries]
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futures = {
+            pool.submit(one, student, path): index
+            for index, (student, path) in enumerate(entries)
+            if index not in grades
+        }
+        for future in as_completed(futures):
+            index = futures[future]
+            grades[index] = future.result()
+            bar.step(entries[index][0])
+    return tests, [grades[index] for index in range(len(entries))]
+
+
+def _ungraded(tests: list[CollectedTest], message: str) -> dict:
+    """Gradescope's ``results.json`` of a submission that was not graded: 0 on every test."""
+    return {
+        "score": 0.0,
+        "execution_time": 0.0,
+        "output": f"this submission could not be graded: {message}",
+        "tests": [
+            {
+                "name": t.title,
+                "score": 0.0,
+                "max_score": t.points,
+                "output": message,
+                "visibility": t.visibility,
+            }
+            for t in tests
+        ],
+    }
 
 
 def write_gradebook(
     path: str | os.PathLike, tests: list[CollectedTest], grades: list[StudentGrade]
 ) -> Path:
-    """The CSV gradebook: ``student, total, max_score, error`` and one column per test."""
+    """The CSV gradebook: ``student, total, max_score, error`` and one column per test
+    (``error`` also holds the notes on a file graded under another name)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     maximum = sum(t.points for t in tests)
@@ -142,7 +238,7 @@ def write_gradebook(
                     entry.student,
                     f"{entry.total:g}",
                     f"{maximum:g}",
-                    entry.error,
+                    entry.remarks,
                     *(f"{entry.score_of(t):g}" for t in tests),
                 ]
             )
@@ -160,8 +256,14 @@ def summary(tests: list[CollectedTest], grades: list[StudentGrade], bins: int = 
         return "no submissions"
     maximum = sum(t.points for t in tests)
     totals = [g.total for g in grades]
-    lines = [
-        f"{len(grades)} submissions, {sum(1 for g in grades if g.error)} could not be graded",
+    failed = [g for g in grades if g.error]
+    lines = [f"{len(grades)} submissions, {len(failed)} could not be graded"]
+    lines += [f"  {s}: {e}" for s, e in dict.fromkeys((g.student, g.error) for g in failed)]
+    noted = [g for g in grades if g.notes]
+    if noted:
+        lines.append(f"{len(noted)} with notes on their files (in the gradebook's error column)")
+        lines += [f"  {g.student}: {'; '.join(g.notes)}" for g in noted]
+    lines += [
         f"total: mean {statistics.fmean(totals):.2f}, median {statistics.median(totals):g}, "
         f"min {min(totals):g}, max {max(totals):g} (of {maximum:g})",
         "histogram of totals:",

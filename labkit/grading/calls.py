@@ -256,4 +256,7 @@ class Call:
             self.callback_error = error
             self.worker.send(pickle.dumps(("raise", type(error).__name__, str(error))))
             return
-        self.worker.send(self.dumps(("return", value)))
+        if (_simple_kind(value) or _container_kind(value)) == "plain":  # the C pickler
+            self.worker.send(pickle.dumps(("return", value), pickle.HIGHEST_PROTOCOL))
+        else:
+            self.worker.send(self.dumps(("return", value)))

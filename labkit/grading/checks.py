@@ -8,9 +8,19 @@ an ``AssertionError`` whose message is the feedback a student reads.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable, Iterator, Mapping
+
 import numpy as np
 
-__all__ = ["Prerequisite", "difference_quotient", "fmt", "prerequisite", "returned_array"]
+__all__ = [
+    "Prerequisite",
+    "difference_quotient",
+    "fmt",
+    "graded_with",
+    "prerequisite",
+    "returned_array",
+]
 
 
 def _shape_text(shape: tuple[int | None, ...]) -> str:
@@ -88,6 +98,81 @@ class Prerequisite:
 def prerequisite(function: str, test: str) -> Prerequisite:
     """See :class:`Prerequisite`."""
     return Prerequisite(function, test)
+
+
+_ABSENT = object()
+
+
+@contextlib.contextmanager
+def graded_with(
+    module, checks: Mapping[str, Callable] | None = None, **functions: Callable
+) -> Iterator[None]:
+    """Grade the block with the grader's own versions of exercise functions: inside it, every
+    call the submission's module makes to one of ``functions``' names reaches the grader's
+    function instead of the submission's own.
+
+    So a mistake costs its own function: a controller graded ``with graded_with(pf,
+    attractive_force=grader_force)`` is judged on what it does with a right force, whatever
+    the submission's ``attractive_force`` does. Isolated, the grader's functions stay in the
+    grader and the worker calls them back (their code never reaches the submission); in
+    process, the module's names are swapped and put back. A failed check inside the block
+    says which functions were the grader's.
+
+    ``checks`` (name → the grader's check of the submission's function, which raises when it
+    is wrong) keeps the submission's own function where its check passes: a callback costs a
+    round trip between the processes (62 µs, measured on 2 loaded cores; the reference's RRT
+    tests took 3.7 s more with every ``steer`` a callback), so a right submission runs at its
+    own speed and only a wrong helper is replaced.
+    """
+    checks = checks or {}
+    replaced = {}
+    for name, function in functions.items():
+        check = checks.get(name)
+        if check is not None:
+            try:
+                check(module)
+                continue  # the submission's own is right: it stays
+            except Exception:  # noqa: BLE001 - any failure of the check means "replace it"
+                pass
+        replaced[name] = function
+    session = getattr(module, "_session", None)
+    if not replaced:
+
+        def restore() -> None:
+            pass
+
+    elif session is not None:  # a ProxyModule: the submission runs in the student worker
+        topic = module._topic
+        previous = dict(session.substitutes.get(topic, {}))
+        session.substitute(topic, {**previous, **replaced})
+
+        def restore() -> None:
+            session.substitute(topic, previous)
+
+    else:
+        saved = {name: vars(module).get(name, _ABSENT) for name in replaced}
+        for name, function in replaced.items():
+            setattr(module, name, function)
+
+        def restore() -> None:
+            for name, value in saved.items():
+                if value is _ABSENT:
+                    vars(module).pop(name, None)
+                else:
+                    setattr(module, name, value)
+
+    try:
+        yield
+    except AssertionError as error:
+        if not replaced:
+            raise
+        names = ", ".join(sorted(replaced))
+        raise AssertionError(
+            f"{error} (graded with the grader's own {names}, since yours does not pass its own "
+            "test: the mistake is in the function this test is about)"
+        ) from None
+    finally:
+        restore()
 
 
 def difference_quotient(f, x, eps: float = 1e-6, direction: int = 0) -> np.ndarray:

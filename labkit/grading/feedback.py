@@ -11,6 +11,9 @@ The rules (first match wins):
 - any other exception → ``your code raised ValueError: … (warmup.py, line N)``
   with the last traceback frame inside the submission's file, or "the grader
   raised …" when no frame is in the submission.
+
+No path of the grading machine reaches a student: every feedback text passes
+through :func:`truncate`, which applies :func:`~labkit.grading.paths.scrub_paths`.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import signal
 import traceback
 from types import CodeType, TracebackType
 
+from labkit.grading.paths import scrub_paths
 from labkit.submission import GraderInterrupt, SubmissionError, submission_file
 
 __all__ = [
@@ -102,7 +106,9 @@ def time_limit_message(limit: float) -> str:
 
 
 def truncate(text: str, limit: int = MAX_FEEDBACK) -> str:
-    """``text`` cut to ``limit`` characters, saying so."""
+    """``text`` without the grading machine's paths (:func:`scrub_paths`), cut to ``limit``
+    characters, saying so. Every feedback text a student reads passes through here."""
+    text = scrub_paths(text)
     return text if len(text) <= limit else text[: limit - 15].rstrip() + " … (truncated)"
 
 

@@ -4,6 +4,14 @@ The leak check counts a solution line of at least :data:`MIN_LONG_LINE`
 characters, or two consecutive lines of at least :data:`MIN_SECRET_LENGTH`
 (stripped), that do not also occur outside the blocks; "any line" flagged
 ordinary MuJoCo calls in ``labkit/``.
+
+A stub's hint (``# BEGIN SOLUTION hint: …``) ships in every stub, so it is checked on its
+own (:func:`hint_leaks`): it may name an idea or an API (``cKDTree``, ``rng.random()``),
+never a statement of its block, the right-hand side of one of its assignments, or one of its
+calls with its arguments, of :data:`MIN_HINT_FRAGMENT` characters or more (spaces aside).
+Measured on the 62 hints: 16 flags the three that gave a line away (``rates =
+srb_dynamics(model, x, u)``, ``np.gradient(x, t, axis=0)``, ``rng.choice(n, components,
+replace=False)``) and no API name; 12 also flagged ``rng.random()`` and ``cKDTree(nodes)``.
 """
 
 from __future__ import annotations
@@ -18,11 +26,13 @@ from labkit.grading.stubs import solution_blocks
 from labkit.submission import ROOT
 
 __all__ = [
+    "MIN_HINT_FRAGMENT",
     "MIN_LONG_LINE",
     "MIN_SECRET_LENGTH",
     "Leak",
     "Secrets",
     "find_leaks",
+    "hint_leaks",
     "solution_secrets",
 ]
 
@@ -129,5 +139,48 @@ def find_leaks(folder: Path, secrets: Secrets) -> list[Leak]:
                 Leak(relative, line.strip())
                 for line in texts[0].splitlines()
                 if _SOLUTIONS_IMPORT.match(line)
+            ]
+    return leaks
+
+
+#: a fragment of a block's code this long (spaces removed) in its hint gives the code away
+MIN_HINT_FRAGMENT = 16
+_CALL = re.compile(r"[\w.]+\([^()]*\)")
+
+
+def _compact(text: str) -> str:
+    return re.sub(r"\s+", "", text)
+
+
+def _fragments(code: str) -> set[str]:
+    """A statement of a block, the right-hand side of its assignment and its innermost calls,
+    spaces removed."""
+    code = code.split("#", 1)[0].strip()
+    parts = {code}
+    if "=" in code:
+        parts.add(code.split("=", 1)[1])
+    parts.update(m.group() for m in _CALL.finditer(code))
+    return {_compact(p) for p in parts if len(_compact(p)) >= MIN_HINT_FRAGMENT}
+
+
+def hint_leaks(root: Path = ROOT) -> list[Leak]:
+    """Every hint of ``solutions/`` that quotes its own block's code (see the module docstring):
+    ``Leak("solutions/<topic>.py:<line> hint", fragment)``."""
+    leaks = []
+    for path in sorted((root / "solutions").glob("*.py")):
+        lines = path.read_text().splitlines()
+        for block in solution_blocks(lines, f"solutions/{path.name}"):
+            if not block.hint:
+                continue
+            hint = _compact(block.hint)
+            found = {
+                fragment
+                for i in range(block.begin + 1, block.end)
+                for fragment in _fragments(lines[i])
+                if fragment in hint
+            }
+            leaks += [
+                Leak(f"solutions/{path.name}:{block.begin + 1} hint", fragment)
+                for fragment in sorted(found)
             ]
     return leaks

@@ -24,7 +24,7 @@ import subprocess
 from pathlib import Path
 
 from labkit.grading.hidden import strip_hidden_tests
-from labkit.grading.leaks import Leak, Secrets, find_leaks, solution_secrets
+from labkit.grading.leaks import Leak, Secrets, find_leaks, hint_leaks, solution_secrets
 from labkit.grading.stubs import (
     EXERCISE_HEADER,
     ReleaseError,
@@ -38,6 +38,7 @@ from labkit.topics import TOPICS
 
 __all__ = [
     "EXERCISE_HEADER",
+    "HIDDEN_DATA",
     "INSTRUCTOR_ONLY",
     "RELEASE_STAMP",
     "Leak",
@@ -45,6 +46,7 @@ __all__ = [
     "Secrets",
     "exercise_files",
     "find_leaks",
+    "hint_leaks",
     "solution_secrets",
     "stale_exercises",
     "strip_hidden_tests",
@@ -54,10 +56,15 @@ __all__ = [
     "write_exercises",
 ]
 
+#: where the graded tests keep the data only hidden tests use (their problems' warm starts):
+#: the Gradescope bundle holds it, the student release never does
+HIDDEN_DATA = "tests/graded/hidden_data"
 #: paths (relative to the root) that stay with the instructors: they use ``solutions/``, or
 #: (tests/test_franka.py) check the model against the published kinematics with what is the
-#: answer to ``warmup.panda_fk``. A file can also opt out with a line ``# labkit: instructor-only``.
+#: answer to ``warmup.panda_fk``, or only hidden tests read them (:data:`HIDDEN_DATA`). A file
+#: can also opt out with a line ``# labkit: instructor-only``.
 INSTRUCTOR_ONLY = (
+    HIDDEN_DATA,
     "tests/fixtures/submissions",
     "tests/test_grading.py",
     "tests/test_isolation.py",
@@ -197,7 +204,7 @@ def write_bundle(
     }
     (out / RELEASE_STAMP).write_text(json.dumps(stamp, indent=2) + "\n")
     (out / "README.md").write_text(student_readme(out, stamp["topics"]))
-    return find_leaks(out, solution_secrets(root))
+    return find_leaks(out, solution_secrets(root)) + hint_leaks(root)
 
 
 def _notebook_title(path: Path) -> str:

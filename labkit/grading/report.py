@@ -61,6 +61,9 @@ class GradeReport:
     not_run: list[CollectedTest] = field(default_factory=list)
     execution_time: float = 0.0
     log: str = ""
+    #: what the grader says about the submission's files (a misnamed file graded as which
+    #: topic), above the table and at the top of Gradescope's ``output``
+    notes: tuple[str, ...] = ()
 
     @property
     def score(self) -> float:
@@ -76,6 +79,12 @@ class GradeReport:
     def table(self, width: int = 100, full: bool = True) -> str:
         """A plain-text table (test, points, max, the first line of the feedback) and, with
         ``full``, every failed test's whole feedback below it, wrapped to ``width``."""
+        notes = [f"note: {note}" for note in self.notes]
+        if notes:
+            return "\n".join([*notes, "", self._table(width, full)])
+        return self._table(width, full)
+
+    def _table(self, width: int, full: bool) -> str:
         if not self.results:
             return "no tests were run"
         name_width = max(len(r.test.name) for r in self.results) + 2
@@ -121,7 +130,7 @@ class GradeReport:
         return {
             "score": self.score,
             "execution_time": round(self.execution_time, 3),
-            "output": f"{self.score:g} / {self.max_score:g} points",
+            "output": "\n".join([*self.notes, f"{self.score:g} / {self.max_score:g} points"]),
             "tests": tests,
         }
 

@@ -34,6 +34,7 @@ import time
 from collections.abc import Collection, Sequence
 from pathlib import Path
 
+from labkit.grading.archive import nothing_to_grade
 from labkit.grading.feedback import describe_exit, time_limit_message, truncate
 from labkit.grading.process import Child, isolation_enabled
 from labkit.grading.report import CollectedTest, GradeReport, GradingError, TestResult
@@ -191,8 +192,11 @@ def _submission_value(submission: str | os.PathLike | None) -> str:
     if text in ("solutions", "exercises"):
         return text
     folder = Path(text).expanduser().resolve()
-    if not folder.is_dir():
-        raise ValueError(f"the submission {text} is not a folder")
+    if not folder.is_dir():  # by its name only: the message may reach a student (issue 24)
+        raise ValueError(
+            f"the submission {folder.name} is not a folder "
+            "(a folder of <topic>.py files, 'solutions' or 'exercises')"
+        )
     return str(folder)
 
 
@@ -358,6 +362,7 @@ def grade(
     """
     started = time.monotonic()
     root = Path(root).resolve()
+    notes = tuple(getattr(submission, "notes", ()))  # open_submission's, on misnamed files
     value = _submission_value(submission)
     if time_scale is None:
         time_scale = float(os.environ.get("LABKIT_TIME_SCALE", "1") or 1)
@@ -368,8 +373,8 @@ def grade(
             else submission_topics(value, root)
         )
         if not topics:
-            expected = ", ".join(f"{t}.py" for t in graded_topics(root))
-            raise ValueError(f"the submission {value} holds none of the graded files ({expected})")
+            found = [p.name for p in Path(value).iterdir() if p.is_file()]
+            raise ValueError(nothing_to_grade(f"{Path(value).name}/", graded_topics(root), found))
     tests = collect(list(topics), root, time_scale)
     selected = [t for t in tests if visibility is None or t.visibility in visibility]
     groups = _groups(selected, processes or default_processes())
@@ -399,4 +404,5 @@ def grade(
         not_run=[t for t in tests if t not in selected],
         execution_time=time.monotonic() - started,
         log=log,
+        notes=notes,
     )

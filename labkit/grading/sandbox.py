@@ -203,6 +203,8 @@ class WorkerProcess:
         #: the grader's functions this worker may call back, by number (kept alive here)
         self.callbacks: list = []
         self._callback_ids: dict[int, int] = {}
+        #: counts the times the numbers were given anew (a number held before then is stale)
+        self.callback_generation = 0
 
     @property
     def total(self) -> int:
@@ -216,6 +218,7 @@ class WorkerProcess:
             if len(self.callbacks) >= MAX_CALLBACKS:  # old numbers stop working
                 self.callbacks.clear()
                 self._callback_ids.clear()
+                self.callback_generation += 1
                 self.robots.clear()
                 self.states.clear()
             ident = len(self.callbacks)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import atexit
 import builtins
 import pickle
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -81,12 +82,42 @@ class Session:
         #: the running test's seed, sent to the worker before its next request
         self._seed: int | None = None
         self._seed_sent = False
+        #: per topic, the grader's versions of exercise functions the submission's own calls
+        #: reach instead of its own (:meth:`substitute`), and what the worker has of them
+        self.substitutes: dict[str, dict[str, Callable]] = {}
+        self._substitutes_sent: dict[str, dict[str, Callable]] = {}
+        self._substitutes_generation = 0
         atexit.register(self.close)
 
     def seed(self, value: int) -> None:
         """Seed the worker's global random generators with ``value`` before its next call
         (and again for a worker started later in the same test)."""
         self._seed, self._seed_sent = int(value), False
+
+    def substitute(self, topic: str, functions: dict[str, Callable]) -> None:
+        """From the next request on, the submission's module ``topic`` calls the grader's
+        ``functions`` (name → function, run in the grader as callbacks) instead of its own;
+        an empty dict gives it its own back. A worker started later gets them too."""
+        if functions:
+            self.substitutes[topic] = dict(functions)
+        else:
+            self.substitutes.pop(topic, None)
+
+    def _substitute_messages(self, worker: WorkerProcess, call: Call) -> list[bytes]:
+        """The requests that bring the worker's substitutions up to date (see
+        :meth:`substitute`); all of them again when its callback numbers were given anew."""
+        if self._substitutes_generation != worker.callback_generation:
+            self._substitutes_sent = {}
+        messages = []
+        for topic in sorted(set(self.substitutes) | set(self._substitutes_sent)):
+            wanted = self.substitutes.get(topic, {})
+            sent = self._substitutes_sent.get(topic, {})
+            if wanted.keys() == sent.keys() and all(wanted[n] is sent[n] for n in wanted):
+                continue
+            messages.append(call.dumps(("substitute", topic, wanted)))
+            self._substitutes_sent[topic] = dict(wanted)
+        self._substitutes_generation = worker.callback_generation
+        return messages
 
     @property
     def memory_text(self) -> str:
@@ -112,6 +143,7 @@ class Session:
         displays = {p.stem: self.display(p.stem) for p in self.staging.submission.glob("*.py")}
         self.worker = WorkerProcess(self.staging, displays, self.memory)
         self._seed_sent = False
+        self._substitutes_sent = {}
         for proxy in self.proxies.values():
             proxy._loaded = False
 
@@ -155,10 +187,14 @@ class Session:
         worker = self.worker
         call = Call(worker)
         try:
+            generation = worker.callback_generation
+            substitutions = self._substitute_messages(worker, call)
             if message[0] == "call":
                 payload = call.dumps_call(*message[1:])
             else:
                 payload = call.dumps(message)
+            if worker.callback_generation != generation:  # the numbers were given anew
+                substitutions = self._substitute_messages(worker, call)
         except (pickle.PicklingError, TypeError, AttributeError) as error:
             worker.robots.clear()  # what was marked as sent was not sent
             worker.states.clear()
@@ -178,6 +214,8 @@ class Session:
             if self._seed is not None and not self._seed_sent:
                 worker.send(pickle.dumps(("seed", self._seed)))
                 self._seed_sent = True
+            for message in substitutions:
+                worker.send(message)
             worker.send(payload)
             while True:
                 try:

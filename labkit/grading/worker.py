@@ -143,6 +143,8 @@ class _Worker:
         self.states: dict[int, dict] = {}
         #: objects of the submission the grader holds handles to, by number
         self.objects: list[Any] = []
+        #: per topic, the submission's own functions that the grader's versions replace now
+        self.originals: dict[str, dict[str, Any]] = {}
 
     # ----------------------------------------------------------- messages
     def send(self, kind: str, **fields) -> None:
@@ -235,6 +237,28 @@ class _Worker:
                 continue
             values[name] = value
         return functions, values
+
+    def substitute(self, topic: str, functions: dict) -> None:
+        """Put the grader's ``functions`` (callbacks) in the place of the submission's own in
+        its module's globals, after restoring what an earlier substitution replaced: the
+        submission's other functions then call the grader's versions."""
+        from labkit.submission import SubmissionError
+
+        try:
+            module = self.module(topic)
+        except SubmissionError:
+            return  # the next request for the topic says why it does not load
+        names = vars(module)
+        saved = self.originals.setdefault(topic, {})
+        for name, value in saved.items():
+            if value is _ABSENT:
+                names.pop(name, None)
+            else:
+                names[name] = value
+        saved.clear()
+        for name, function in functions.items():
+            saved[name] = names.get(name, _ABSENT)
+            names[name] = function
 
     # --------------------------------------------------------- requests
     def load(self, topic: str) -> None:
@@ -366,12 +390,18 @@ class _Worker:
 
             np.random.seed(request[1])  # noqa: NPY002 - the legacy generator is what is seeded
             random.seed(request[1])
+        elif request[0] == "substitute":  # the grader's versions of exercise functions (no answer)
+            self.substitute(request[1], request[2])
         elif request[0] == "forget":  # robots the grader no longer has
             for token in request[1]:
                 self.robots.pop(token, None)
                 self.states.pop(token, None)
         elif request[0] == "exit":
             sys.exit(0)
+
+
+#: a name the submission's module did not define before a substitution
+_ABSENT = object()
 
 
 def _slots(args: tuple, kwargs: dict):

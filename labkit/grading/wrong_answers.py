@@ -10,14 +10,14 @@ a regular expression the feedback of each must match::
 
     expect:
         test_steer: must return a \\(2,\\) array
-        test_rrt_finds_valid_paths: fix steer first
     \"\"\"
 
 Every graded test of the topic that is not listed must pass — a wrong
-function costs its own tests, and where another test must use it, that
-test's feedback names it. :func:`check_answer` grades the submission (all
-tests, hidden ones included) and returns what does not hold, empty when the
-fixture gets exactly the feedback it expects.
+function costs its own tests (the trees that call ``steer`` are graded with
+the grader's), and where another test must use the submission's own, that
+test's feedback names it ("fix prm_roadmap first"). :func:`check_answer`
+grades the submission (all tests, hidden ones included) and returns what does
+not hold, empty when the fixture gets exactly the feedback it expects.
 
 From a terminal, to see the table a student would get::
 

@@ -3,13 +3,16 @@
 Each problem moves the Franka in one of the lab's scenes from a start configuration at
 rest into a :class:`~labkit.trajopt.problem.GoalRegion` at rest: the ``ee`` site within a
 ± 2 cm box around the hand at a goal configuration, its approach axis within 10° of the
-hand's there. Three are the queries of :data:`labkit.planning.FRANKA_QUERIES` (the
-notebook shows them); the others are held back for the graded tests (other queries in the
-same scenes, and a scene with an extra obstacle in the way of the first path).
+hand's there. The library's problems are the queries of
+:data:`labkit.planning.FRANKA_QUERIES` (the notebook shows them). The graded tests hold
+back problems of their own, with their warm starts, beside the hidden tests
+(``tests/graded/hidden_data/``): a :class:`FrankaTrajectory` passed to
+:func:`trajectory_problem` and :func:`warm_start` instead of a name, so that nothing only
+hidden tests use ships with the library.
 
 Every problem has a stored warm start (:func:`warm_start`): RRT-Connect + shortcut of the
 reference planner, resampled by arc length to ``knots + 1`` knots with the quintic
-rest-to-rest profile (``scripts/make_warm_starts.py`` writes them; the file is
+rest-to-rest profile (``scripts/make_warm_starts.py`` writes them; the library's file is
 ``labkit/trajopt/data/warm_starts.npz``). A warm start is collision-free at its
 waypoints' segments but not at the chords between its knots, nor within the torque
 limits everywhere: it is a guess for an optimiser, not a solution.
@@ -28,16 +31,16 @@ from pathlib import Path
 import numpy as np
 
 from labkit.planning.franka import FRANKA_QUERIES
-from labkit.robots.scenes import Box, Obstacle
+from labkit.robots.scenes import Obstacle
 from labkit.trajopt.problem import GoalRegion, TrajectoryProblem
 
 __all__ = [
     "FrankaTrajectory",
     "PROBLEMS",
     "SHOWN",
-    "HIDDEN",
     "WARM_STARTS",
     "trajectory_problem",
+    "trajectory_spec",
     "warm_start",
     "resample_by_arc_length",
     "scene_arm",
@@ -54,7 +57,9 @@ GOAL_ANGLE = math.radians(10.0)
 @dataclass(frozen=True)
 class FrankaTrajectory:
     """One named problem: the ``scene`` (with extra ``obstacles``), the ``start`` and the
-    ``goal_q`` whose hand pose centres the goal region, the ``duration`` (s) and ``knots``."""
+    ``goal_q`` whose hand pose centres the goal region, the ``duration`` (s), ``knots``, its
+    ``name`` (the key of its warm start) and the file of its warm start (``warm_starts``;
+    None: the library's :data:`WARM_STARTS`)."""
 
     scene: str
     start: tuple[float, ...]
@@ -62,62 +67,52 @@ class FrankaTrajectory:
     duration: float
     obstacles: tuple[Obstacle, ...] = field(default=())
     knots: int = 50
-    shown: bool = True
-
-
-def _query(scene: str, reverse: bool = False) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    start, goal = FRANKA_QUERIES[scene]
-    return (goal, start) if reverse else (start, goal)
+    name: str = ""
+    warm_starts: Path | None = None
 
 
 PROBLEMS: dict[str, FrankaTrajectory] = {
-    "table_clutter": FrankaTrajectory("table_clutter", *_query("table_clutter"), 3.0),
-    "shelf": FrankaTrajectory("shelf", *_query("shelf"), 3.0),
-    "narrow_passage": FrankaTrajectory("narrow_passage", *_query("narrow_passage"), 3.0),
-    # held back for the graded tests
-    "table_clutter_back": FrankaTrajectory(
-        "table_clutter", *_query("table_clutter", reverse=True), 3.0, shown=False
-    ),
-    "narrow_passage_back": FrankaTrajectory(
-        "narrow_passage", *_query("narrow_passage", reverse=True), 3.0, shown=False
-    ),
-    # the table without its clutter, a thin wall across the way from one side to the other
-    "table_wall": FrankaTrajectory(
-        "table",
-        *_query("table_clutter"),
-        3.0,
-        obstacles=(Box(pos=(0.5, 0.0, 0.40), size=(0.10, 0.015, 0.12), name="wall"),),
-        shown=False,
-    ),
+    name: FrankaTrajectory(name, *FRANKA_QUERIES[name], 3.0, name=name)
+    for name in ("table_clutter", "shelf", "narrow_passage")
 }
 
-#: the problems the notebook shows, and those it does not
-SHOWN = tuple(name for name, spec in PROBLEMS.items() if spec.shown)
-HIDDEN = tuple(name for name, spec in PROBLEMS.items() if not spec.shown)
+#: the problems the notebook shows: every problem of the library
+SHOWN = tuple(PROBLEMS)
 
 
-def _spec(name: str) -> FrankaTrajectory:
-    if not isinstance(name, str) or name not in PROBLEMS:
-        raise ValueError(f"unknown trajectory problem {name!r}; valid names: {', '.join(PROBLEMS)}")
-    return PROBLEMS[name]
+def trajectory_spec(problem: str | FrankaTrajectory) -> FrankaTrajectory:
+    """The :class:`FrankaTrajectory` of ``problem``: a key of :data:`PROBLEMS`, or a spec of
+    the caller's (returned as it is, once it has a name)."""
+    if isinstance(problem, FrankaTrajectory):
+        if not problem.name:
+            raise ValueError("a FrankaTrajectory passed instead of a name needs its name")
+        return problem
+    if not isinstance(problem, str) or problem not in PROBLEMS:
+        raise ValueError(
+            f"unknown trajectory problem {problem!r}; valid names: {', '.join(PROBLEMS)}"
+        )
+    return PROBLEMS[problem]
 
 
 @cache
-def scene_arm(name: str):
-    """The arm (``labkit.load_arm``) of problem ``name`` in its scene, loaded once."""
+def scene_arm(problem: str | FrankaTrajectory):
+    """The arm (``labkit.load_arm``) of ``problem`` (a name or a spec) in its scene, loaded
+    once."""
     from labkit.robots.arm import load_arm
 
-    spec = _spec(name)
+    spec = trajectory_spec(problem)
     return load_arm(spec.scene, spec.obstacles)
 
 
-def trajectory_problem(name: str, knots: int | None = None) -> TrajectoryProblem:
-    """The :class:`TrajectoryProblem` called ``name`` (a key of :data:`PROBLEMS`), in a
-    freshly loaded arm; ``knots`` overrides the problem's (the warm start is then
-    resampled, see :func:`warm_start`)."""
+def trajectory_problem(
+    problem: str | FrankaTrajectory, knots: int | None = None
+) -> TrajectoryProblem:
+    """The :class:`TrajectoryProblem` of ``problem`` (a key of :data:`PROBLEMS`, or a
+    :class:`FrankaTrajectory` of the caller's), in a freshly loaded arm; ``knots``
+    overrides the problem's (the warm start is then resampled, see :func:`warm_start`)."""
     from labkit.robots.arm import load_arm
 
-    spec = _spec(name)
+    spec = trajectory_spec(problem)
     arm = load_arm(spec.scene, spec.obstacles)
     position, rotation = arm.fk(np.array(spec.goal_q))
     goal = GoalRegion(
@@ -132,32 +127,32 @@ def trajectory_problem(name: str, knots: int | None = None) -> TrajectoryProblem
         goal,
         spec.duration,
         knots=spec.knots if knots is None else knots,
-        name=name,
+        name=spec.name,
     )
 
 
 @cache
-def _stored() -> dict[str, np.ndarray]:
-    if not WARM_STARTS.exists():
+def _stored(file: Path) -> dict[str, np.ndarray]:
+    if not file.is_file():
         raise ValueError(
-            f"the warm starts file {WARM_STARTS} is missing (scripts/make_warm_starts.py writes it)"
+            f"the warm starts file {file.name} is missing (scripts/make_warm_starts.py writes it)"
         )
-    with np.load(WARM_STARTS) as data:
+    with np.load(file) as data:
         return {key: data[key] for key in data.files}
 
 
-def warm_start(name: str, knots: int | None = None) -> np.ndarray:
-    """The stored warm start of problem ``name``: knots (N+1, 7), a copy. With ``knots``
-    other than the stored count, the stored knots are resampled by arc length (the
+def warm_start(problem: str | FrankaTrajectory, knots: int | None = None) -> np.ndarray:
+    """The stored warm start of ``problem`` (a name or a spec): knots (N+1, 7), a copy. With
+    ``knots`` other than the stored count, the stored knots are resampled by arc length (the
     quintic profile again)."""
-    spec = _spec(name)
-    stored = _stored()
-    if name not in stored:
+    spec = trajectory_spec(problem)
+    stored = _stored(Path(spec.warm_starts or WARM_STARTS))
+    if spec.name not in stored:
         raise ValueError(
-            f"no stored warm start for {name!r} (run scripts/make_warm_starts.py); stored: "
-            f"{', '.join(stored)}"
+            f"no stored warm start for {spec.name!r} (run scripts/make_warm_starts.py); "
+            f"stored: {', '.join(stored)}"
         )
-    knots_stored = stored[name]
+    knots_stored = stored[spec.name]
     wanted = spec.knots if knots is None else knots
     if wanted == len(knots_stored) - 1:
         return knots_stored.copy()

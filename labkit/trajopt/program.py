@@ -738,7 +738,7 @@ _QP_OPTIONS = {
         },
         "error_on_fail": False,
     },
-    # HiGHS's active-set QP ran past a minute on one subproblem of narrow_passage_back
+    # HiGHS's active-set QP ran past a minute on one subproblem of the reversed narrow passage
     # (the first 6 took 0.2–0.5 s each, measured): an iteration cap ends it, the step
     # is then judged by its true merit like any other
     "highs": {

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from labkit.returns import register_return_type
 from labkit.world2d.grid import OccupancyGrid
 from labkit.world2d.shapes import (
     Circle,
@@ -193,3 +194,51 @@ class World2D:
         if conservative and self.obstacles:
             occupied |= self.signed_distance_batch(centres) <= resolution * math.sqrt(0.5)
         return OccupancyGrid(occupied.reshape(tuple(shape)), self.lower.copy(), float(resolution))
+
+
+# ------------------------------------------------------------ on the wire
+def _shape_to_plain(shape: Shape) -> tuple:
+    if isinstance(shape, Circle):
+        return ("circle", shape.center, shape.radius, shape.name)
+    if isinstance(shape, Rect):
+        return ("rect", shape.lower, shape.upper, shape.name)
+    return ("polygon", shape.vertices, None, shape.name)
+
+
+def _shape_from_plain(part) -> Shape:
+    if not isinstance(part, list | tuple) or len(part) != 4:
+        raise TypeError("an obstacle of a World2D is (kind, array, value, name)")
+    kind, first, second, name = part
+    if name is not None and not isinstance(name, str):
+        raise TypeError("an obstacle's name must be a string or None")
+    if kind == "circle":
+        return Circle(first, float(second), name)
+    if kind == "rect":
+        return Rect(first, second, name)
+    if kind == "polygon":
+        return Polygon(first, name)
+    raise ValueError(f"unknown obstacle kind {kind!r}; valid kinds: circle, rect, polygon")
+
+
+def _world_from_plain(lower, upper, obstacles, name, start, goal) -> World2D:
+    """A :class:`World2D` rebuilt from what crossed the wire (its constructor checks it)."""
+    if not isinstance(obstacles, list | tuple) or not isinstance(name, str):
+        raise TypeError("a World2D is its bounds, a list of obstacles, a name, start and goal")
+    return World2D(lower, upper, [_shape_from_plain(o) for o in obstacles], name, start, goal)
+
+
+# A world crosses the worker's wire when a submission's function passes it to one of the
+# grader's functions (a planner's world handed to the grader's field, say).
+register_return_type(
+    World2D,
+    "world2d",
+    lambda w: (
+        w.lower,
+        w.upper,
+        [_shape_to_plain(o) for o in w.obstacles],
+        w.name,
+        w.start,
+        w.goal,
+    ),
+    _world_from_plain,
+)

@@ -20,7 +20,7 @@ from scipy.special import logsumexp, softmax
 from scipy.stats import multivariate_normal
 
 import labkit
-from labkit.grading.checks import fmt, prerequisite, returned_array
+from labkit.grading.checks import fmt, graded_with, prerequisite, returned_array
 from labkit.imitation import (
     Dmp,
     Ellipse,
@@ -434,19 +434,18 @@ def test_gmm_em_draws_from_its_generator(imitation):
 
 # ------------------------------------------------------------ regression
 def _grader_gmr(gmm: Gmm, x: np.ndarray, inputs: int) -> np.ndarray:
-    i, o = slice(0, inputs), slice(inputs, gmm.dim)
-    log_h = np.column_stack(
-        [
-            np.log(w) + multivariate_normal(m[i], c[i, i]).logpdf(x).reshape(len(x))
-            for w, m, c in zip(gmm.weights, gmm.means, gmm.covariances, strict=True)
-        ]
-    )
-    h = np.exp(log_h - logsumexp(log_h, axis=1, keepdims=True))
-    parts = [
-        m[o] + (x - m[i]) @ np.linalg.inv(c[i, i]) @ c[i, o]
-        for m, c in zip(gmm.means, gmm.covariances, strict=True)
-    ]
-    return np.einsum("nk,knd->nd", h, np.array(parts))
+    """The grader's GMR, component by component: responsibilities in the log domain with
+    the joint's marginal over the inputs, each expert the conditional mean of its Gaussian."""
+    i, o = slice(None, inputs), slice(inputs, None)
+    log_h = np.empty((len(x), len(gmm.weights)))
+    experts = np.empty((len(gmm.weights), len(x), gmm.dim - inputs))
+    for k in range(len(gmm.weights)):
+        mean, cov = gmm.means[k], gmm.covariances[k]
+        marginal = multivariate_normal(mean=mean[i], cov=cov[i, i])
+        log_h[:, k] = np.log(gmm.weights[k]) + np.atleast_1d(marginal.logpdf(x))
+        experts[k] = mean[o] + np.linalg.solve(cov[i, i], (x - mean[i]).T).T @ cov[i, o]
+    h = np.exp(log_h - logsumexp(log_h, axis=1)[:, None])
+    return np.einsum("nk,knd->nd", h, experts)
 
 
 def _check_gmr(imitation, gmm: Gmm, inputs: int, x: np.ndarray) -> None:
@@ -885,81 +884,98 @@ def _round_of(row: int, sizes: tuple[int, ...]) -> int:
     return int(np.searchsorted(np.asarray(sizes), row, side="right"))
 
 
+def _grader_fit_policy(observations, actions, ridge=1e-3, features=300, bandwidth=3.0, seed=0):
+    """The grader's behaviour cloning: the features fitted as the docstring says, the ridge
+    weights by least squares on the augmented system (:func:`_ridge`)."""
+    x, y = np.asarray(observations, dtype=float), np.asarray(actions, dtype=float)
+    feature_map = FourierFeatures.fit(x, features, bandwidth, seed)
+    return FeaturePolicy(feature_map, _ridge(feature_map(x), y, ridge))
+
+
+def _graded_fit_policy(imitation):
+    """DAgger graded with the grader's fit_policy where the submission's fails its check."""
+    checks = {
+        "fit_policy": lambda m: _check_fit_policy(m, *_expert_data(2, 5), "on 2 expert episodes")
+    }
+    return graded_with(imitation, checks, fit_policy=_grader_fit_policy)
+
+
 def _check_dagger_data(imitation, rounds: int, episodes: int, seed: int) -> None:
-    with prerequisite("fit_policy", "test_fit_policy_is_ridge_regression_on_the_features"):
-        _check_fit_policy(imitation, *_expert_data(2, 5), "on 2 expert episodes")
-    task = _reaching_task()
-    horizon = task.horizon
-    x0, y0 = _expert_data(10, seed)
-    run = _call_dagger(imitation, rounds, episodes, seed)
-    where = f"dagger (rounds={rounds}, episodes={episodes})"
-    n0 = len(x0)
-    want = tuple(n0 + i * episodes * horizon for i in range(rounds + 1))
-    assert len(run.policies) == rounds + 1, (
-        f"{where}: {len(run.policies)} policies; one fitted to the expert's data and one per "
-        f"round makes {rounds + 1}"
-    )
-    assert run.sizes == want, (
-        f"{where}: data set sizes {list(run.sizes)}; starting from the expert's {n0} rows and "
-        f"adding every state of {episodes} episodes of {horizon} steps per round gives "
-        f"{list(want)}"
-    )
-    assert np.array_equal(run.observations[:n0], x0) and np.array_equal(run.actions[:n0], y0), (
-        f"{where}: the first {n0} rows are not the expert's data it was given: DAgger "
-        "aggregates, the expert's demonstrations stay in the data set"
-    )
-    # every label is the expert's action at its state
-    for row in range(n0, len(run.observations)):
-        q, goal = task.decode(run.observations[row])
-        label = task.expert(q, goal)
-        if not np.allclose(run.actions[row], label, atol=1e-9):
-            r = _round_of(row, run.sizes)
-            step = (row - n0) % horizon
-            raise AssertionError(
-                f"{where}: the label of round {r}'s row {row} (step {step} of its episode) is "
-                f"{fmt(run.actions[row])}, the expert's action at that state is {fmt(label)}. "
-                "DAgger labels every state the learner visited with what the expert would have "
-                "done there (Rollout.expert_actions), not with what the learner did"
-            )
-    # every round's states were visited by the policy before it
-    lower, upper, limit = task.lower, task.upper, task.velocity_limits
-    for start in range(n0, len(run.observations), horizon):
-        r = _round_of(start, run.sizes)
-        policy = run.policies[r - 1]
-        chunk = run.observations[start : start + horizon]
-        for t in range(horizon - 1):
-            q = chunk[t, :7]
-            moved = np.clip(q + np.clip(policy(chunk[t]), -limit, limit) * task.dt, lower, upper)
-            if np.allclose(chunk[t + 1, :7], moved, atol=1e-9):
-                continue
-            expert = np.clip(q + run.actions[start + t] * task.dt, lower, upper)
-            why = (
-                "they follow the expert's actions: rolling the expert out is behaviour "
-                "cloning with more demonstrations, DAgger rolls out the learner"
-                if np.allclose(chunk[t + 1, :7], expert, atol=1e-9)
-                else "DAgger rolls out the latest policy (policies[-1] before the round's "
-                "fit), one rollout() per episode, and keeps each episode's states in order"
-            )
-            raise AssertionError(
-                f"{where}: the states of round {r} (rows {start}–{start + horizon - 1}) were not "
-                f"visited by the policy fitted before that round (step {t} to {t + 1}): {why}"
-            )
-    # every policy is the ridge fit of the data so far
-    for i, (policy, size) in enumerate(zip(run.policies, run.sizes, strict=True)):
-        x, y = run.observations[:size], run.actions[:size]
-        features = FourierFeatures.fit(x)
-        fitted = _ridge(features(x), y, 1e-3)
-        ok = policy.weights.shape == fitted.shape and np.allclose(
-            policy(x[:: max(1, size // 200)]),
-            features(x[:: max(1, size // 200)]) @ fitted,
-            atol=1e-6,
+    with _graded_fit_policy(imitation):
+        task = _reaching_task()
+        horizon = task.horizon
+        x0, y0 = _expert_data(10, seed)
+        run = _call_dagger(imitation, rounds, episodes, seed)
+        where = f"dagger (rounds={rounds}, episodes={episodes})"
+        n0 = len(x0)
+        want = tuple(n0 + i * episodes * horizon for i in range(rounds + 1))
+        assert len(run.policies) == rounds + 1, (
+            f"{where}: {len(run.policies)} policies; one fitted to the expert's data and one per "
+            f"round makes {rounds + 1}"
         )
-        assert ok, f"{where}: policies[{i}] is not fit_policy of the first {size} rows" + (
-            " (the expert's data alone: behaviour cloning)"
-            if i == 0
-            else f" (the expert's data and rounds 1–{i}): each round fits the next policy "
-            "to all the data aggregated so far, not to the round's new states alone"
+        assert run.sizes == want, (
+            f"{where}: data set sizes {list(run.sizes)}; starting from the expert's {n0} rows and "
+            f"adding every state of {episodes} episodes of {horizon} steps per round gives "
+            f"{list(want)}"
         )
+        assert np.array_equal(run.observations[:n0], x0) and np.array_equal(run.actions[:n0], y0), (
+            f"{where}: the first {n0} rows are not the expert's data it was given: DAgger "
+            "aggregates, the expert's demonstrations stay in the data set"
+        )
+        # every label is the expert's action at its state
+        for row in range(n0, len(run.observations)):
+            q, goal = task.decode(run.observations[row])
+            label = task.expert(q, goal)
+            if not np.allclose(run.actions[row], label, atol=1e-9):
+                r = _round_of(row, run.sizes)
+                step = (row - n0) % horizon
+                raise AssertionError(
+                    f"{where}: the label of round {r}'s row {row} (step {step} of its episode) is "
+                    f"{fmt(run.actions[row])}, the expert's action at that state is {fmt(label)}. "
+                    "DAgger labels every state the learner visited with what the expert would have "
+                    "done there (Rollout.expert_actions), not with what the learner did"
+                )
+        # every round's states were visited by the policy before it
+        lower, upper, limit = task.lower, task.upper, task.velocity_limits
+        for start in range(n0, len(run.observations), horizon):
+            r = _round_of(start, run.sizes)
+            policy = run.policies[r - 1]
+            chunk = run.observations[start : start + horizon]
+            for t in range(horizon - 1):
+                q = chunk[t, :7]
+                moved = np.clip(
+                    q + np.clip(policy(chunk[t]), -limit, limit) * task.dt, lower, upper
+                )
+                if np.allclose(chunk[t + 1, :7], moved, atol=1e-9):
+                    continue
+                expert = np.clip(q + run.actions[start + t] * task.dt, lower, upper)
+                why = (
+                    "they follow the expert's actions: rolling the expert out is behaviour "
+                    "cloning with more demonstrations, DAgger rolls out the learner"
+                    if np.allclose(chunk[t + 1, :7], expert, atol=1e-9)
+                    else "DAgger rolls out the latest policy (policies[-1] before the round's "
+                    "fit), one rollout() per episode, and keeps each episode's states in order"
+                )
+                raise AssertionError(
+                    f"{where}: the states of round {r} (rows {start}–{start + horizon - 1}) were not "
+                    f"visited by the policy fitted before that round (step {t} to {t + 1}): {why}"
+                )
+        # every policy is the ridge fit of the data so far
+        for i, (policy, size) in enumerate(zip(run.policies, run.sizes, strict=True)):
+            x, y = run.observations[:size], run.actions[:size]
+            features = FourierFeatures.fit(x)
+            fitted = _ridge(features(x), y, 1e-3)
+            ok = policy.weights.shape == fitted.shape and np.allclose(
+                policy(x[:: max(1, size // 200)]),
+                features(x[:: max(1, size // 200)]) @ fitted,
+                atol=1e-6,
+            )
+            assert ok, f"{where}: policies[{i}] is not fit_policy of the first {size} rows" + (
+                " (the expert's data alone: behaviour cloning)"
+                if i == 0
+                else f" (the expert's data and rounds 1–{i}): each round fits the next policy "
+                "to all the data aggregated so far, not to the round's new states alone"
+            )
 
 
 @pytest.mark.points(3)
@@ -1000,26 +1016,29 @@ _DAGGER_SUCCESS = 0.7
 
 
 def _check_dagger_succeeds(imitation, seed: int) -> None:
-    with prerequisite("dagger", "test_dagger_labels_the_learners_states"):
-        _check_dagger_data(imitation, rounds=2, episodes=1, seed=seed)  # 2: a stale policy shows
-        _check_dagger_repeatable(imitation)  # else its success would change from run to run
-    task = _reaching_task()
-    run = _call_dagger(imitation, 5, 5, seed)
-    bc = evaluate(task, run.policies[0], 40, np.random.default_rng(1000 + seed))
-    result = evaluate(task, run.policy, 40, np.random.default_rng(1000 + seed))
-    assert result.success_rate >= _DAGGER_SUCCESS, (
-        f"dagger (5 rounds of 5 episodes, seed {seed}): the last policy reaches the goal in "
-        f"{result.success_rate:.0%} of 40 test episodes ({result}), behaviour cloning in "
-        f"{bc.success_rate:.0%}; DAgger should reach at least {_DAGGER_SUCCESS:.0%}. Check "
-        "that every round rolls out the newest policy and labels its states with the expert"
-    )
-    # DAgger's margin over its own π₀, seeds 0-9 (the reference): at least 0.28 (seed 2)
-    assert result.success_rate > bc.success_rate, (
-        f"dagger (5 rounds of 5 episodes, seed {seed}): the last policy reaches the goal in "
-        f"{result.success_rate:.0%} of 40 test episodes, no more often than behaviour cloning "
-        f"(policies[0], {bc.success_rate:.0%}): the rounds should add the states where the "
-        "clone goes wrong, labelled by the expert"
-    )
+    with _graded_fit_policy(imitation):
+        with prerequisite("dagger", "test_dagger_labels_the_learners_states"):
+            _check_dagger_data(
+                imitation, rounds=2, episodes=1, seed=seed
+            )  # 2: a stale policy shows
+            _check_dagger_repeatable(imitation)  # else its success would change from run to run
+        task = _reaching_task()
+        run = _call_dagger(imitation, 5, 5, seed)
+        bc = evaluate(task, run.policies[0], 40, np.random.default_rng(1000 + seed))
+        result = evaluate(task, run.policy, 40, np.random.default_rng(1000 + seed))
+        assert result.success_rate >= _DAGGER_SUCCESS, (
+            f"dagger (5 rounds of 5 episodes, seed {seed}): the last policy reaches the goal in "
+            f"{result.success_rate:.0%} of 40 test episodes ({result}), behaviour cloning in "
+            f"{bc.success_rate:.0%}; DAgger should reach at least {_DAGGER_SUCCESS:.0%}. Check "
+            "that every round rolls out the newest policy and labels its states with the expert"
+        )
+        # DAgger's margin over its own π₀, seeds 0-9 (the reference): at least 0.28 (seed 2)
+        assert result.success_rate > bc.success_rate, (
+            f"dagger (5 rounds of 5 episodes, seed {seed}): the last policy reaches the goal in "
+            f"{result.success_rate:.0%} of 40 test episodes, no more often than behaviour cloning "
+            f"(policies[0], {bc.success_rate:.0%}): the rounds should add the states where the "
+            "clone goes wrong, labelled by the expert"
+        )
 
 
 @pytest.mark.points(3)

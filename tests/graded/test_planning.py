@@ -8,9 +8,11 @@ start or goal the grader checks against. Optimal costs come from the grader's
 own Dijkstra (``scipy``). Stochastic planners run with fixed seeds; where a
 correct planner can fail by chance a test asks for most seeds, not all.
 
-A test of a planner that needs another exercise (``steer`` in the trees,
-``prm_roadmap`` in ``prm``) checks that one first, so a wrong helper is named
-as the cause: "fix steer first (test_steer fails): ...".
+A test of a tree planner runs with the grader's ``steer`` in the submission's
+(:func:`~labkit.grading.checks.graded_with`), so a wrong ``steer`` costs its own
+test only. ``prm`` builds on the submission's ``prm_roadmap`` (a problem cannot
+cross to the grader's side): it checks that one first, so a wrong roadmap is named
+as the cause: "fix prm_roadmap first (test_prm_roadmap_edges_are_valid fails): ...".
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 import labkit
-from labkit.grading.checks import fmt, prerequisite, returned_array
+from labkit.grading.checks import fmt, graded_with, prerequisite, returned_array
 from labkit.planning import Path, PlanningProblem, franka_problem, planner_problems
 from labkit.world2d import OccupancyGrid, Rect, World2D, make_world
 
@@ -255,8 +257,15 @@ def test_prm_other_worlds(planning):
 
 # -------------------------------------------------------------------- RRT
 def _steer(planning, q_from, q_to, step_size: float) -> np.ndarray:
-    result = planning.steer(np.array(q_from, dtype=float), np.array(q_to, dtype=float), step_size)
-    return returned_array(result, "steer", np.shape(q_from))
+    start, end = np.array(q_from, dtype=float), np.array(q_to, dtype=float)
+    result = returned_array(planning.steer(start, end, step_size), "steer", np.shape(q_from))
+    # what steer does to its arguments comes back from the student's process
+    assert np.array_equal(start, q_from) and np.array_equal(end, q_to), (
+        f"steer({fmt(q_from)}, {fmt(q_to)}, {step_size}) changed its arguments to {fmt(start)} "
+        f"and {fmt(end)}: in a planner q_from is a node of the tree, so the node itself would "
+        "move. Return a new array (np.asarray does not copy)"
+    )
+    return result
 
 
 def _check_steer(planning) -> None:
@@ -286,9 +295,16 @@ def _check_steer(planning) -> None:
     )
 
 
-def _steer_first(planning) -> None:
-    with prerequisite("steer", "test_steer"):
-        _check_steer(planning)
+def _grader_steer(q_from, q_to, step_size: float) -> np.ndarray:
+    start, end = np.asarray(q_from, dtype=float), np.asarray(q_to, dtype=float)
+    gap = float(np.linalg.norm(end - start))
+    return end.copy() if gap <= step_size else start + (step_size / gap) * (end - start)
+
+
+def _graded_with_steer(planning):
+    """The trees are graded with the grader's steer where the submission's fails its check:
+    a wrong steer costs test_steer only."""
+    return graded_with(planning, {"steer": _check_steer}, steer=_grader_steer)
 
 
 @pytest.mark.points(1)
@@ -311,33 +327,33 @@ def _check_steps(paths: dict[int, Path], step_size: float, function: str) -> Non
 @pytest.mark.time_limit(20)
 def test_rrt_finds_valid_paths(planning):
     """rrt finds valid paths of short steps in the maze and the forest"""
-    _steer_first(planning)
-    # the reference finds a path for 20 of 20 seeds in both worlds
-    for world in ("maze", "forest"):
-        paths = _most_seeds(planning.rrt, _problem(world), "rrt", range(4), 3, step_size=0.5)
-        _check_steps(paths, 0.5, "rrt")
+    with _graded_with_steer(planning):
+        # the reference finds a path for 20 of 20 seeds in both worlds
+        for world in ("maze", "forest"):
+            paths = _most_seeds(planning.rrt, _problem(world), "rrt", range(4), 3, step_size=0.5)
+            _check_steps(paths, 0.5, "rrt")
 
 
 @pytest.mark.points(1)
 @pytest.mark.time_limit(10)
 def test_rrt_is_deterministic(planning):
     """rrt draws its random numbers from the rng it is given"""
-    _steer_first(planning)
-    problem = _problem("forest")
-    first, again, other = (
-        _solved(
-            problem,
-            planning.rrt(_copy(problem), np.random.default_rng(seed)),
-            f"rrt (seed {seed})",
+    with _graded_with_steer(planning):
+        problem = _problem("forest")
+        first, again, other = (
+            _solved(
+                problem,
+                planning.rrt(_copy(problem), np.random.default_rng(seed)),
+                f"rrt (seed {seed})",
+            )
+            for seed in (11, 11, 12)
         )
-        for seed in (11, 11, 12)
-    )
-    assert np.array_equal(first.waypoints, again.waypoints), (
-        "rrt gave two different paths for the same seed: draw every random number from rng"
-    )
-    assert not np.array_equal(first.waypoints, other.waypoints), (
-        "rrt gave the same path for two seeds: sample with the rng you are given"
-    )
+        assert np.array_equal(first.waypoints, again.waypoints), (
+            "rrt gave two different paths for the same seed: draw every random number from rng"
+        )
+        assert not np.array_equal(first.waypoints, other.waypoints), (
+            "rrt gave the same path for two seeds: sample with the rng you are given"
+        )
 
 
 @pytest.mark.points(2)
@@ -345,10 +361,10 @@ def test_rrt_is_deterministic(planning):
 @pytest.mark.time_limit(10)
 def test_rrt_other_worlds(planning):
     """rrt works among polygons and around a cup, with other step sizes"""
-    _steer_first(planning)
-    for world, step in (("polygons", 0.4), ("local_minimum", 0.6)):
-        paths = _most_seeds(planning.rrt, _problem(world), "rrt", range(4), 3, step_size=step)
-        _check_steps(paths, step, "rrt")
+    with _graded_with_steer(planning):
+        for world, step in (("polygons", 0.4), ("local_minimum", 0.6)):
+            paths = _most_seeds(planning.rrt, _problem(world), "rrt", range(4), 3, step_size=step)
+            _check_steps(paths, step, "rrt")
 
 
 # ------------------------------------------------------------ RRT-Connect
@@ -356,9 +372,9 @@ def test_rrt_other_worlds(planning):
 @pytest.mark.time_limit(10)
 def test_rrt_connect_2d(planning):
     """rrt_connect finds valid paths through a narrow gap"""
-    _steer_first(planning)
-    # the reference finds a path for 19 of 20 seeds (not seed 9)
-    _most_seeds(planning.rrt_connect, _problem("narrow_gap"), "rrt_connect", range(4), 3)
+    with _graded_with_steer(planning):
+        # the reference finds a path for 19 of 20 seeds (not seed 9)
+        _most_seeds(planning.rrt_connect, _problem("narrow_gap"), "rrt_connect", range(4), 3)
 
 
 def _franka_paths(planning, problem: PlanningProblem, seeds, step_size: float = 0.5) -> None:
@@ -373,9 +389,9 @@ def _franka_paths(planning, problem: PlanningProblem, seeds, step_size: float = 
 @pytest.mark.time_limit(30)  # 12 s was exceeded once on 2 cores under a load average of 6
 def test_rrt_connect_franka(planning):
     """rrt_connect plans for the Franka at a table, a shelf and a wall"""
-    _steer_first(planning)
-    for scene in ("table_clutter", "shelf", "narrow_passage"):
-        _franka_paths(planning, franka_problem(scene), seeds=(0, 1))
+    with _graded_with_steer(planning):
+        for scene in ("table_clutter", "shelf", "narrow_passage"):
+            _franka_paths(planning, franka_problem(scene), seeds=(0, 1))
 
 
 @pytest.mark.points(3)
@@ -385,13 +401,13 @@ def test_rrt_connect_franka_other_scene(planning):
     """rrt_connect plans for the Franka past a fence and a lamp"""
     from labkit.robots.scenes import Box, Sphere  # this scene is known to the hidden test only
 
-    _steer_first(planning)
-    obstacles = [
-        Box((0.5, 0.0, 0.42), (0.12, 0.015, 0.17), name="fence"),
-        Sphere((0.62, 0.0, 0.66), 0.07, name="lamp"),
-    ]
-    problem = franka_problem("table_clutter", arm=labkit.load_arm("table", obstacles))
-    _franka_paths(planning, problem, seeds=(5, 6, 7), step_size=0.4)
+    with _graded_with_steer(planning):
+        obstacles = [
+            Box((0.5, 0.0, 0.42), (0.12, 0.015, 0.17), name="fence"),
+            Sphere((0.62, 0.0, 0.66), 0.07, name="lamp"),
+        ]
+        problem = franka_problem("table_clutter", arm=labkit.load_arm("table", obstacles))
+        _franka_paths(planning, problem, seeds=(5, 6, 7), step_size=0.4)
 
 
 # ------------------------------------------------------------------ RRT*
@@ -405,31 +421,35 @@ def _same_answer(a: object, b: object) -> bool:
 @pytest.mark.time_limit(15)
 def test_rrt_star_cost_never_increases(planning):
     """rrt_star's path never gets longer with more iterations"""
-    _steer_first(planning)
-    problem = _problem("forest")
-    for seed in (0, 1):
-        runs = {}
-        for iterations in (250, 500, 1000):
-            result = planning.rrt_star(
-                _copy(problem), np.random.default_rng(seed), max_iterations=iterations
+    with _graded_with_steer(planning):
+        problem = _problem("forest")
+        for seed in (0, 1):
+            runs = {}
+            for iterations in (250, 500, 1000):
+                result = planning.rrt_star(
+                    _copy(problem), np.random.default_rng(seed), max_iterations=iterations
+                )
+                if result is not None:
+                    _solved(problem, result, f"rrt_star ({iterations} iterations, seed {seed})")
+                runs[iterations] = result
+            again = planning.rrt_star(
+                _copy(problem), np.random.default_rng(seed), max_iterations=500
             )
-            if result is not None:
-                _solved(problem, result, f"rrt_star ({iterations} iterations, seed {seed})")
-            runs[iterations] = result
-        again = planning.rrt_star(_copy(problem), np.random.default_rng(seed), max_iterations=500)
-        assert _same_answer(runs[500], again), (
-            f"rrt_star gave two different paths for the same seed ({seed}, 500 iterations): "
-            "draw every random number from the rng you are given, in rrt_star and in every "
-            "helper it calls (also one it shares with rrt), never from np.random or random"
-        )
-        costs = [np.inf if r is None else r.length() for r in runs.values()]
-        assert np.isfinite(costs[-1]), f"rrt_star found no path in 1000 iterations (seed {seed})"
-        assert all(b <= a + 1e-9 for a, b in zip(costs[:-1], costs[1:], strict=True)), (
-            f"with seed {seed} the path lengths after 250, 500, 1000 iterations are "
-            f"{np.round(costs, 3).tolist()}: more iterations must never give a longer path "
-            "(run all iterations, return the cheapest goal connection, and draw random numbers "
-            "iteration by iteration so that a shorter run repeats the start of a longer one)"
-        )
+            assert _same_answer(runs[500], again), (
+                f"rrt_star gave two different paths for the same seed ({seed}, 500 iterations): "
+                "draw every random number from the rng you are given, in rrt_star and in every "
+                "helper it calls (also one it shares with rrt), never from np.random or random"
+            )
+            costs = [np.inf if r is None else r.length() for r in runs.values()]
+            assert np.isfinite(costs[-1]), (
+                f"rrt_star found no path in 1000 iterations (seed {seed})"
+            )
+            assert all(b <= a + 1e-9 for a, b in zip(costs[:-1], costs[1:], strict=True)), (
+                f"with seed {seed} the path lengths after 250, 500, 1000 iterations are "
+                f"{np.round(costs, 3).tolist()}: more iterations must never give a longer path "
+                "(run all iterations, return the cheapest goal connection, and draw random numbers "
+                "iteration by iteration so that a shorter run repeats the start of a longer one)"
+            )
 
 
 @functools.lru_cache(maxsize=4)
@@ -446,25 +466,27 @@ def _grid_optimum(world_name: str, resolution: float) -> float:
 @pytest.mark.time_limit(45)
 def test_rrt_star_approaches_optimum(planning):
     """rrt_star's paths come close to the shortest path (rewiring works)"""
-    _steer_first(planning)
-    problem = _problem("polygons")
-    optimum = _grid_optimum("polygons", 0.05)  # 12.41
-    lengths = []
-    for seed in range(4):
-        result = planning.rrt_star(_copy(problem), np.random.default_rng(seed), max_iterations=1200)
-        lengths.append(_solved(problem, result, f"rrt_star (seed {seed})").length())
-    ratio = float(np.mean(lengths)) / optimum
-    # length / optimum after 1200 iterations, mean over seeds 0-3 (and over the 4-seed blocks
-    # up to seed 19): reference 1.055 (1.037, 1.020, 1.038, 1.033), without rewiring 1.195
-    # (1.127, 1.122, 1.161, 1.177), RRT's first solution 1.233: the threshold 1.09 is 0.035
-    # above the worst reference block and 0.032 below the best block without rewiring
-    assert ratio <= 1.09, (
-        f"after 1200 iterations rrt_star's paths on {problem.name!r} average "
-        f"{np.mean(lengths):.2f} over 4 seeds, {ratio:.3f}× the grid optimum {optimum:.2f}; "
-        "a correct RRT* comes within 1.09×: does each new node take the cheapest parent within "
-        "the radius, and are the near nodes rewired through it, with the costs of their "
-        "subtrees lowered too?"
-    )
+    with _graded_with_steer(planning):
+        problem = _problem("polygons")
+        optimum = _grid_optimum("polygons", 0.05)  # 12.41
+        lengths = []
+        for seed in range(4):
+            result = planning.rrt_star(
+                _copy(problem), np.random.default_rng(seed), max_iterations=1200
+            )
+            lengths.append(_solved(problem, result, f"rrt_star (seed {seed})").length())
+        ratio = float(np.mean(lengths)) / optimum
+        # length / optimum after 1200 iterations, mean over seeds 0-3 (and over the 4-seed blocks
+        # up to seed 19): reference 1.055 (1.037, 1.020, 1.038, 1.033), without rewiring 1.195
+        # (1.127, 1.122, 1.161, 1.177), RRT's first solution 1.233: the threshold 1.09 is 0.035
+        # above the worst reference block and 0.032 below the best block without rewiring
+        assert ratio <= 1.09, (
+            f"after 1200 iterations rrt_star's paths on {problem.name!r} average "
+            f"{np.mean(lengths):.2f} over 4 seeds, {ratio:.3f}× the grid optimum {optimum:.2f}; "
+            "a correct RRT* comes within 1.09×: does each new node take the cheapest parent within "
+            "the radius, and are the near nodes rewired through it, with the costs of their "
+            "subtrees lowered too?"
+        )
 
 
 # -------------------------------------------------------------- shortcut

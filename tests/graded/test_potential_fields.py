@@ -24,7 +24,7 @@ import pytest
 
 import labkit
 from labkit import reactive
-from labkit.grading.checks import difference_quotient, fmt, prerequisite, returned_array
+from labkit.grading.checks import difference_quotient, fmt, graded_with, returned_array
 from labkit.world2d import Circle, Rect, World2D
 
 
@@ -209,24 +209,69 @@ def _check_prediction(pf) -> None:
     assert abs(got - 0.4) < 1e-9, f"a receding obstacle must not change the distance, got {got:g}"
 
 
-#: function -> (its test, the check); a dependant runs the check inside ``prerequisite``
-PREREQUISITES = {
-    "attractive_force": ("test_attractive_force_is_minus_gradient", _check_attractive_force),
-    "repulsive_force": ("test_repulsive_force_is_minus_gradient", _check_repulsive_force),
-    "field_2d": ("test_field_2d", _check_field_2d),
-    "joint_limit_force": ("test_joint_limit_force", _check_joint_limit_force),
-    "predicted_distance": ("test_time_to_collision_and_prediction", _check_prediction),
+# ------------------------------------------------- the grader's own helpers
+# A test of a function that builds on other exercise functions runs with these in their place
+# (graded_with): a wrong force costs the force's tests, not every controller's.
+def _grader_attractive_force(q, q_goal, gain, threshold=np.inf):
+    offset = np.asarray(q, dtype=float) - np.asarray(q_goal, dtype=float)
+    r = math.sqrt(float(offset @ offset))
+    return -(gain if r <= threshold else gain * threshold / r) * offset
+
+
+def _grader_repulsive_force(distance, gradient, gain, influence):
+    g = np.asarray(gradient, dtype=float)
+    if distance > influence:
+        return 0.0 * g
+    return g * (gain * (1.0 / distance - 1.0 / influence) / (distance * distance))
+
+
+def _grader_field_2d(world, p, goal, **gains):
+    total = _grader_attractive_force(p, goal, gains["attractive_gain"], gains["threshold"])
+    for obstacle in world.obstacles:
+        d, g = obstacle.distance_and_gradient(np.asarray(p, dtype=float)[None])
+        total = total + _grader_repulsive_force(
+            float(d[0]), g[0], gains["repulsive_gain"], gains["influence"]
+        )
+    return total
+
+
+def _grader_joint_limit_force(q, lower, upper, gain, influence):
+    q = np.asarray(q, dtype=float)
+    up = [_grader_repulsive_force(float(d), 1.0, gain, influence) for d in q - lower]
+    down = [_grader_repulsive_force(float(d), 1.0, gain, influence) for d in upper - q]
+    return np.array(up, dtype=float) - np.array(down, dtype=float)
+
+
+def _grader_predicted_distance(distance, gradient, obstacle_velocity, horizon):
+    approach = float(np.dot(np.asarray(gradient, float), np.asarray(obstacle_velocity, float)))
+    return float(distance) - horizon * approach if approach > 0 else float(distance)
+
+
+#: the exercise functions others build on, and the grader's version of each
+GRADER = {
+    "attractive_force": _grader_attractive_force,
+    "repulsive_force": _grader_repulsive_force,
+    "field_2d": _grader_field_2d,
+    "joint_limit_force": _grader_joint_limit_force,
+    "predicted_distance": _grader_predicted_distance,
+}
+#: the grader's check of each: a submission's own that passes it is kept
+CHECKS = {
+    "attractive_force": _check_attractive_force,
+    "repulsive_force": _check_repulsive_force,
+    "field_2d": _check_field_2d,
+    "joint_limit_force": _check_joint_limit_force,
+    "predicted_distance": _check_prediction,
 }
 FORCES = ("attractive_force", "repulsive_force")
 WHOLE_BODY = (*FORCES, "joint_limit_force")
 
 
-def _needs(pf, *functions: str) -> None:
-    """Check the submission's own helpers that the function under test builds on."""
-    for name in functions:
-        test, check = PREREQUISITES[name]
-        with prerequisite(name, test):
-            check(pf)
+def _graded_with(pf, *functions: str):
+    """The block runs with the grader's versions of those of ``functions`` that fail their
+    own check in place of the submission's."""
+    checks = {name: CHECKS[name] for name in functions}
+    return graded_with(pf, checks, **{name: GRADER[name] for name in functions})
 
 
 # ---------------------------------------------------------- attractive
@@ -279,59 +324,61 @@ def test_repulsive_force_is_minus_gradient(pf):
 @pytest.mark.time_limit(10)
 def test_field_2d(pf):
     """field_2d sums the attraction and one repulsion per obstacle"""
-    _needs(pf, *FORCES)
-    _check_field_2d(pf)
+    with _graded_with(pf, *FORCES):
+        _check_field_2d(pf)
 
 
 @pytest.mark.points(1)
 @pytest.mark.time_limit(10)
 def test_descend_2d(pf):
     """descend_2d reaches the goal around a disc, in steps no longer than max_move"""
-    _needs(pf, *FORCES, "field_2d")
-    world = World2D((0, 0), (10, 10), [Circle((5.0, 5.3), 1.0, "disc")], "disc")
-    start, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
-    gains = dict(attractive_gain=1.0, threshold=2.0, repulsive_gain=1.0, influence=1.0)
-    path = returned_array(
-        pf.descend_2d(
-            world,
-            start.copy(),
-            goal.copy(),
-            step=0.05,
-            max_steps=3000,
-            tolerance=0.05,
-            max_move=0.1,
-            **gains,
-        ),
-        "descend_2d",
-        (None, 2),
-    )
-    assert np.allclose(path[0], start), (
-        f"the path must start at the start {fmt(start)}, got {fmt(path[0])} (if your loop "
-        "changes a point in place after storing it, every stored point changes with it)"
-    )
-    assert len(path) > 1, f"the path is the start only, {fmt(start)}: no step was taken"
-    # the first step follows the field (the grader's own, by finite differences), shortened
-    force = -difference_quotient(
-        lambda x: (
-            _u_att(x, goal, 1.0, 2.0)
-            + _u_rep(float(world.obstacles[0].distance_and_gradient(x[None])[0][0]), 1.0, 1.0)
-        ),
-        start,
-    )
-    first = 0.05 * force
-    first *= min(1.0, 0.1 / np.linalg.norm(first))
-    assert np.allclose(path[1] - path[0], first, atol=1e-6), (
-        f"the first step from {fmt(start)} should be step · F = {fmt(first)} (shortened to "
-        f"max_move if longer), got {fmt(path[1] - path[0])}"
-    )
-    steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    assert steps.max() <= 0.1 + 1e-9, f"a step of {steps.max():.3g} is longer than max_move = 0.1"
-    assert np.linalg.norm(path[-1] - goal) < 0.05, (
-        f"the descent stopped at {fmt(path[-1])}, {np.linalg.norm(path[-1] - goal):.3f} from the goal "
-        f"{fmt(goal)}, after {len(path) - 1} steps (tolerance 0.05)"
-    )
-    hits = world.in_collision_batch(path)
-    assert not hits.any(), f"the path enters the disc at {fmt(path[np.argmax(hits)])}"
+    with _graded_with(pf, *FORCES, "field_2d"):
+        world = World2D((0, 0), (10, 10), [Circle((5.0, 5.3), 1.0, "disc")], "disc")
+        start, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
+        gains = dict(attractive_gain=1.0, threshold=2.0, repulsive_gain=1.0, influence=1.0)
+        path = returned_array(
+            pf.descend_2d(
+                world,
+                start.copy(),
+                goal.copy(),
+                step=0.05,
+                max_steps=3000,
+                tolerance=0.05,
+                max_move=0.1,
+                **gains,
+            ),
+            "descend_2d",
+            (None, 2),
+        )
+        assert np.allclose(path[0], start), (
+            f"the path must start at the start {fmt(start)}, got {fmt(path[0])} (if your loop "
+            "changes a point in place after storing it, every stored point changes with it)"
+        )
+        assert len(path) > 1, f"the path is the start only, {fmt(start)}: no step was taken"
+        # the first step follows the field (the grader's own, by finite differences), shortened
+        force = -difference_quotient(
+            lambda x: (
+                _u_att(x, goal, 1.0, 2.0)
+                + _u_rep(float(world.obstacles[0].distance_and_gradient(x[None])[0][0]), 1.0, 1.0)
+            ),
+            start,
+        )
+        first = 0.05 * force
+        first *= min(1.0, 0.1 / np.linalg.norm(first))
+        assert np.allclose(path[1] - path[0], first, atol=1e-6), (
+            f"the first step from {fmt(start)} should be step · F = {fmt(first)} (shortened to "
+            f"max_move if longer), got {fmt(path[1] - path[0])}"
+        )
+        steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        assert steps.max() <= 0.1 + 1e-9, (
+            f"a step of {steps.max():.3g} is longer than max_move = 0.1"
+        )
+        assert np.linalg.norm(path[-1] - goal) < 0.05, (
+            f"the descent stopped at {fmt(path[-1])}, {np.linalg.norm(path[-1] - goal):.3f} from the goal "
+            f"{fmt(goal)}, after {len(path) - 1} steps (tolerance 0.05)"
+        )
+        hits = world.in_collision_batch(path)
+        assert not hits.any(), f"the path enters the disc at {fmt(path[np.argmax(hits)])}"
 
 
 @pytest.mark.points(1)
@@ -367,8 +414,8 @@ def test_project_onto_constraints(pf):
 @pytest.mark.time_limit(10)
 def test_joint_limit_force(pf):
     """joint_limit_force equals -∇ of a repulsive potential at each limit"""
-    _needs(pf, "repulsive_force")
-    _check_joint_limit_force(pf)
+    with _graded_with(pf, "repulsive_force"):
+        _check_joint_limit_force(pf)
 
 
 @pytest.mark.points(1)
@@ -545,26 +592,26 @@ def _check_torque_terms(pf) -> None:
 @pytest.mark.time_limit(20)
 def test_velocity_controller_point_obstacle(pf):
     """velocity mode: the end effector reaches the goal past a point obstacle without touching it"""
-    _needs(pf, *FORCES)
-    run, ball = _point_obstacle_run(pf, "velocity", [0.0, 0.0, -0.03])  # reference clears 20 mm
-    _check_run(run, "velocity_controller with a ball below the straight line")
+    with _graded_with(pf, *FORCES):
+        run, ball = _point_obstacle_run(pf, "velocity", [0.0, 0.0, -0.03])  # reference clears 20 mm
+        _check_run(run, "velocity_controller with a ball below the straight line")
 
 
 @pytest.mark.points(3)
 @pytest.mark.time_limit(20)
 def test_torque_controller_point_obstacle(pf):
     """torque mode (gravity compensation + damping): goal reached past a point obstacle"""
-    _needs(pf, *FORCES)
-    _check_torque_terms(pf)
-    run, ball = _point_obstacle_run(pf, "torque", [0.0, 0.0, -0.03])  # reference clears 18 mm
-    _check_run(run, "torque_controller with a ball below the straight line")
-    # the reference moves at most 0.039 rad/s over the last 0.2 s of the 1.5 s run; an undamped
-    # arm still 0.38-0.50 rad/s over 1.0-1.5 s (the static check above names it first)
-    speed = np.linalg.norm(np.diff(run.q[-200:], axis=0), axis=1).max() / run.dt
-    assert speed < 0.15, (
-        f"at the goal the arm still moves (joint speed up to {speed:.2f} rad/s in the last "
-        "0.2 s): it should come to rest there"
-    )
+    with _graded_with(pf, *FORCES):
+        _check_torque_terms(pf)
+        run, ball = _point_obstacle_run(pf, "torque", [0.0, 0.0, -0.03])  # reference clears 18 mm
+        _check_run(run, "torque_controller with a ball below the straight line")
+        # the reference moves at most 0.039 rad/s over the last 0.2 s of the 1.5 s run; an undamped
+        # arm still 0.38-0.50 rad/s over 1.0-1.5 s (the static check above names it first)
+        speed = np.linalg.norm(np.diff(run.q[-200:], axis=0), axis=1).max() / run.dt
+        assert speed < 0.15, (
+            f"at the goal the arm still moves (joint speed up to {speed:.2f} rad/s in the last "
+            "0.2 s): it should come to rest there"
+        )
 
 
 @pytest.mark.points(1)
@@ -572,12 +619,12 @@ def test_torque_controller_point_obstacle(pf):
 @pytest.mark.time_limit(30)
 def test_point_obstacle_hidden(pf):
     """velocity and torque mode with the ball placed elsewhere"""
-    _needs(pf, *FORCES)
-    run, _ = _point_obstacle_run(pf, "velocity", [0.04, 0.0, -0.04])  # reference clears 50 mm
-    _check_run(run, "velocity_controller with a ball in front of the straight line")
-    _check_torque_terms(pf)
-    run, _ = _point_obstacle_run(pf, "torque", [0.04, 0.0, -0.04])  # reference clears 43 mm
-    _check_run(run, "torque_controller with a ball in front of the straight line")
+    with _graded_with(pf, *FORCES):
+        run, _ = _point_obstacle_run(pf, "velocity", [0.04, 0.0, -0.04])  # reference clears 50 mm
+        _check_run(run, "velocity_controller with a ball in front of the straight line")
+        _check_torque_terms(pf)
+        run, _ = _point_obstacle_run(pf, "torque", [0.04, 0.0, -0.04])  # reference clears 43 mm
+        _check_run(run, "torque_controller with a ball in front of the straight line")
 
 
 BOX_GAINS = dict(attractive_gain=30.0, threshold=0.15, repulsive_gain=0.001, influence=0.1)
@@ -619,8 +666,8 @@ def _box_runs(pf, lower_offset, upper_offset, goal_offsets):
 @pytest.mark.time_limit(30)
 def test_box_controller(pf):
     """the end effector never leaves the box and ends at the wall nearest to a goal outside"""
-    _needs(pf, *FORCES)
-    _box_runs(pf, [-0.15, -0.15, -0.15], [0.15, 0.15, 0.1], [[0, 0.25, 0], [0.1, -0.1, 0.2]])
+    with _graded_with(pf, *FORCES):
+        _box_runs(pf, [-0.15, -0.15, -0.15], [0.15, 0.15, 0.1], [[0, 0.25, 0], [0.1, -0.1, 0.2]])
 
 
 @pytest.mark.points(1)
@@ -628,8 +675,8 @@ def test_box_controller(pf):
 @pytest.mark.time_limit(20)
 def test_box_controller_hidden(pf):
     """box_controller with another box and a goal below it"""
-    _needs(pf, *FORCES)
-    _box_runs(pf, [-0.1, -0.2, -0.1], [0.2, 0.1, 0.15], [[0.05, 0.0, -0.3]])
+    with _graded_with(pf, *FORCES):
+        _box_runs(pf, [-0.1, -0.2, -0.1], [0.2, 0.1, 0.15], [[0.05, 0.0, -0.3]])
 
 
 WHOLE_GAINS = dict(
@@ -717,73 +764,75 @@ def _whole_body_parts(arm, q, goal, names, gains) -> dict[str, np.ndarray]:
 @pytest.mark.time_limit(30)
 def test_table_a_to_b(pf):
     """from A to B just above the table without touching it"""
-    _needs(pf, *WHOLE_BODY)
-    # reference: time to the goal 0.26 s and 1.52 s, clearance 63 mm and 78 mm
-    run = _table_run(pf, (0.5, -0.3, 0.34), (0.5, 0.3, 0.34), duration=1.0)
-    _check_run(run, "A = (0.5, -0.3, 0.34) to B = (0.5, 0.3, 0.34) above the table")
-    run = _table_run(pf, (0.4, 0.25, 0.35), (0.75, -0.2, 0.33), duration=2.0)
-    _check_run(run, "A = (0.4, 0.25, 0.35) to B = (0.75, -0.2, 0.33) above the table")
+    with _graded_with(pf, *WHOLE_BODY):
+        # reference: time to the goal 0.26 s and 1.52 s, clearance 63 mm and 78 mm
+        run = _table_run(pf, (0.5, -0.3, 0.34), (0.5, 0.3, 0.34), duration=1.0)
+        _check_run(run, "A = (0.5, -0.3, 0.34) to B = (0.5, 0.3, 0.34) above the table")
+        run = _table_run(pf, (0.4, 0.25, 0.35), (0.75, -0.2, 0.33), duration=2.0)
+        _check_run(run, "A = (0.4, 0.25, 0.35) to B = (0.75, -0.2, 0.33) above the table")
 
 
 @pytest.mark.points(2)
 @pytest.mark.time_limit(10)
 def test_whole_body_every_link(pf):
     """whole body: each link's closest point is repelled through its own Jacobian"""
-    _needs(pf, *WHOLE_BODY)
-    names = ["table", "ball_0"]
-    # 1: a ball over the forearm, the hand 15+ cm from everything; 2: the ball over the forearm
-    # and the hand just above the table. Joint 7 is 0.1 rad from its upper limit in both.
-    for ee, centre in [
-        ((0.45, 0.0, 0.55), (0.12, 0.0, 0.86)),
-        ((0.45, 0.1, 0.36), (0.15, 0.1, 0.78)),
-    ]:
-        balls = [labkit.Sphere(centre, 0.05, name="ball_0")]
-        grader = labkit.load_arm("table", obstacles=balls)
-        student = labkit.load_arm("table", obstacles=balls)
-        q = reactive.inverse_kinematics(grader, np.array(ee))
-        q[6] = grader.upper[6] - 0.1
-        goal = np.array(ee) + np.array([0.0, 0.2, 0.0])
-        got = returned_array(
-            pf.whole_body_controller(student, q.copy(), goal.copy(), list(names), **WHOLE_GAINS),
-            "whole_body_controller",
-            (7,),
-        )
-        parts = _whole_body_parts(grader, q, goal, names, WHOLE_GAINS)
-        near = parts.pop("near")
-        expected = parts["attraction"] + parts["own"] + parts["limits"]
-        # relative error of the reference 2e-10 and 1e-11 (finite differences); an end-effector
-        # -only field is off by 1.0-3.7, one without the joint-limit term by 0.45 and 0.0096
-        if _close(got, expected, 1e-5):
-            continue
-        pairs = ", ".join(
-            f"{r}–{o} {d * 1000:.0f} mm"
-            for r, o, d in zip(near.robot_geom, near.obstacle_geom, near.distance, strict=True)
-        )
-        where = (
-            f"with the ball at {fmt(centre)} over the forearm and the end effector at {fmt(ee)} "
-            f"(pairs within Q* = {WHOLE_GAINS['influence']} m: {pairs})"
-        )
-        attraction, limits = parts["attraction"], parts["limits"]
-        if _close(got, attraction + parts["at_hand"] + limits, 1e-5) or _close(
-            got, attraction + parts["hand"] + limits, 1e-5
-        ):
-            hint = (
-                "only the end effector is repelled: the forearm's closest point to the ball must "
-                "be pushed away too, each pair's force acting at its own robot point through that "
-                "point's Jacobian"
+    with _graded_with(pf, *WHOLE_BODY):
+        names = ["table", "ball_0"]
+        # 1: a ball over the forearm, the hand 15+ cm from everything; 2: the ball over the forearm
+        # and the hand just above the table. Joint 7 is 0.1 rad from its upper limit in both.
+        for ee, centre in [
+            ((0.45, 0.0, 0.55), (0.12, 0.0, 0.86)),
+            ((0.45, 0.1, 0.36), (0.15, 0.1, 0.78)),
+        ]:
+            balls = [labkit.Sphere(centre, 0.05, name="ball_0")]
+            grader = labkit.load_arm("table", obstacles=balls)
+            student = labkit.load_arm("table", obstacles=balls)
+            q = reactive.inverse_kinematics(grader, np.array(ee))
+            q[6] = grader.upper[6] - 0.1
+            goal = np.array(ee) + np.array([0.0, 0.2, 0.0])
+            got = returned_array(
+                pf.whole_body_controller(
+                    student, q.copy(), goal.copy(), list(names), **WHOLE_GAINS
+                ),
+                "whole_body_controller",
+                (7,),
             )
-        elif _close(got, attraction + parts["own"], 1e-5):
-            hint = "the joint-limit term is missing (joint 7 is 0.1 rad from its upper limit)"
-        elif _close(got, attraction + limits, 1e-5):
-            hint = "no obstacle is repelled at all"
-        else:
-            hint = (
-                "it is the attraction at the end effector, one repulsion at the robot point of "
-                "every pair that closest_points finds, and the joint-limit term"
+            parts = _whole_body_parts(grader, q, goal, names, WHOLE_GAINS)
+            near = parts.pop("near")
+            expected = parts["attraction"] + parts["own"] + parts["limits"]
+            # relative error of the reference 2e-10 and 1e-11 (finite differences); an end-effector
+            # -only field is off by 1.0-3.7, one without the joint-limit term by 0.45 and 0.0096
+            if _close(got, expected, 1e-5):
+                continue
+            pairs = ", ".join(
+                f"{r}–{o} {d * 1000:.0f} mm"
+                for r, o, d in zip(near.robot_geom, near.obstacle_geom, near.distance, strict=True)
             )
-        raise AssertionError(
-            f"{where} the command should be {fmt(expected)} rad/s, got {fmt(got)}: {hint}"
-        )
+            where = (
+                f"with the ball at {fmt(centre)} over the forearm and the end effector at {fmt(ee)} "
+                f"(pairs within Q* = {WHOLE_GAINS['influence']} m: {pairs})"
+            )
+            attraction, limits = parts["attraction"], parts["limits"]
+            if _close(got, attraction + parts["at_hand"] + limits, 1e-5) or _close(
+                got, attraction + parts["hand"] + limits, 1e-5
+            ):
+                hint = (
+                    "only the end effector is repelled: the forearm's closest point to the ball must "
+                    "be pushed away too, each pair's force acting at its own robot point through that "
+                    "point's Jacobian"
+                )
+            elif _close(got, attraction + parts["own"], 1e-5):
+                hint = "the joint-limit term is missing (joint 7 is 0.1 rad from its upper limit)"
+            elif _close(got, attraction + limits, 1e-5):
+                hint = "no obstacle is repelled at all"
+            else:
+                hint = (
+                    "it is the attraction at the end effector, one repulsion at the robot point of "
+                    "every pair that closest_points finds, and the joint-limit term"
+                )
+            raise AssertionError(
+                f"{where} the command should be {fmt(expected)} rad/s, got {fmt(got)}: {hint}"
+            )
 
 
 @pytest.mark.points(2)
@@ -791,33 +840,33 @@ def test_whole_body_every_link(pf):
 @pytest.mark.time_limit(20)
 def test_table_goal_inside_table(pf):
     """a goal inside the table: the arm stops above it and never touches it"""
-    _needs(pf, *WHOLE_BODY)
-    goal = np.array([0.6, 0.0, 0.24])
-    # reference: clears the table by 25 mm and ends 3.5 mm (in x, y) from the goal after 1.5 s
-    run = _table_run(pf, (0.6, 0.0, 0.45), goal, gains=WHOLE_GAINS, duration=1.5)
-    _check_run(run, "a goal inside the table", reach=False)
-    miss = np.linalg.norm(run.ee[-1, :2] - goal[:2])
-    assert miss < 0.06, (
-        f"the end effector should stop above the goal {fmt(goal)}, but ended at {fmt(run.ee[-1])}"
-    )
+    with _graded_with(pf, *WHOLE_BODY):
+        goal = np.array([0.6, 0.0, 0.24])
+        # reference: clears the table by 25 mm and ends 3.5 mm (in x, y) from the goal after 1.5 s
+        run = _table_run(pf, (0.6, 0.0, 0.45), goal, gains=WHOLE_GAINS, duration=1.5)
+        _check_run(run, "a goal inside the table", reach=False)
+        miss = np.linalg.norm(run.ee[-1, :2] - goal[:2])
+        assert miss < 0.06, (
+            f"the end effector should stop above the goal {fmt(goal)}, but ended at {fmt(run.ee[-1])}"
+        )
 
 
 @pytest.mark.points(2)
 @pytest.mark.time_limit(30)
 def test_whole_body_ball_and_table(pf):
     """whole body: every link keeps clear of a ball and the table on the way from A to B"""
-    _needs(pf, *WHOLE_BODY)
-    balls = [labkit.Sphere((0.45, 0.0, 0.55), 0.05, name="ball_0")]
-    run = _table_run(
-        pf,
-        (0.45, -0.3, 0.4),
-        (0.45, 0.3, 0.4),
-        duration=3.0,  # the reference takes 2.81 s to the goal and clears 65 mm
-        obstacles=balls,
-        gains=WHOLE_GAINS,
-        names=("table", "ball_0"),
-    )
-    _check_run(run, "from (0.45, -0.3, 0.4) to (0.45, 0.3, 0.4) under a ball")
+    with _graded_with(pf, *WHOLE_BODY):
+        balls = [labkit.Sphere((0.45, 0.0, 0.55), 0.05, name="ball_0")]
+        run = _table_run(
+            pf,
+            (0.45, -0.3, 0.4),
+            (0.45, 0.3, 0.4),
+            duration=3.0,  # the reference takes 2.81 s to the goal and clears 65 mm
+            obstacles=balls,
+            gains=WHOLE_GAINS,
+            names=("table", "ball_0"),
+        )
+        _check_run(run, "from (0.45, -0.3, 0.4) to (0.45, 0.3, 0.4) under a ball")
 
 
 @pytest.mark.points(2)
@@ -825,22 +874,22 @@ def test_whole_body_ball_and_table(pf):
 @pytest.mark.time_limit(30)
 def test_whole_body_hidden(pf):
     """whole body with two balls, one at the elbow's height"""
-    _needs(pf, *WHOLE_BODY)
-    balls = [
-        labkit.Sphere((0.2, 0.0, 0.75), 0.06, name="ball_0"),
-        labkit.Sphere((0.6, 0.0, 0.45), 0.05, name="ball_1"),
-    ]
-    run = _table_run(
-        pf,
-        (0.45, -0.3, 0.4),
-        (0.45, 0.3, 0.4),
-        duration=3.0,
-        obstacles=balls,
-        gains=WHOLE_GAINS,
-        names=("table", "ball_0", "ball_1"),
-        tolerance=0.04,
-    )
-    _check_run(run, "from (0.45, -0.3, 0.4) to (0.45, 0.3, 0.4) between two balls")
+    with _graded_with(pf, *WHOLE_BODY):
+        balls = [
+            labkit.Sphere((0.2, 0.0, 0.75), 0.06, name="ball_0"),
+            labkit.Sphere((0.6, 0.0, 0.45), 0.05, name="ball_1"),
+        ]
+        run = _table_run(
+            pf,
+            (0.45, -0.3, 0.4),
+            (0.45, 0.3, 0.4),
+            duration=3.0,
+            obstacles=balls,
+            gains=WHOLE_GAINS,
+            names=("table", "ball_0", "ball_1"),
+            tolerance=0.04,
+        )
+        _check_run(run, "from (0.45, -0.3, 0.4) to (0.45, 0.3, 0.4) between two balls")
 
 
 MOVING_HORIZON = 0.2
@@ -905,31 +954,31 @@ MOVING_SECONDS = 2.0  # the reference is back within 5 cm of the hold for good a
 @pytest.mark.time_limit(20)
 def test_moving_obstacle(pf):
     """a ball thrown at 2 m/s through the end effector: the arm dodges it in time and comes back"""
-    _needs(pf, *MOVING)
-    run = _moving_run(pf, **VISIBLE_BALL, seconds=MOVING_SECONDS)  # reference clears 168 mm
-    _check_run(
-        run,
-        f"a ball flying through the end effector at 2 m/s (horizon {MOVING_HORIZON} s; "
-        "the arm accelerates within the Franka's limits)",
-    )
+    with _graded_with(pf, *MOVING):
+        run = _moving_run(pf, **VISIBLE_BALL, seconds=MOVING_SECONDS)  # reference clears 168 mm
+        _check_run(
+            run,
+            f"a ball flying through the end effector at 2 m/s (horizon {MOVING_HORIZON} s; "
+            "the arm accelerates within the Franka's limits)",
+        )
 
 
 @pytest.mark.points(1)
 @pytest.mark.time_limit(20)
 def test_moving_obstacle_velocity_matters(pf):
     """the same ball with horizon = 0 (distance only): the arm comes much closer"""
-    _needs(pf, *MOVING)
-    # the ball passes the hand at ~0.52 s; the blind run's closest approach is at 0.54 s
-    ahead = _moving_run(pf, **VISIBLE_BALL, seconds=1.0)
-    blind = _moving_run(pf, **VISIBLE_BALL, horizon=0.0, seconds=1.0)
-    # reference: blind −28 mm, ahead +168 mm; the threshold asks for 30 mm of the 196 mm
-    assert blind.min_clearance < ahead.min_clearance - 0.03, (
-        f"with horizon = 0 the field should see the distance only and let the ball come much "
-        f"closer than with horizon = {MOVING_HORIZON} s, but the clearances are "
-        f"{blind.min_clearance * 1000:.0f} mm and {ahead.min_clearance * 1000:.0f} mm: does "
-        "the horizon change the field (the predicted gap in place of the distance, for the "
-        "moving obstacle's pairs)?"
-    )
+    with _graded_with(pf, *MOVING):
+        # the ball passes the hand at ~0.52 s; the blind run's closest approach is at 0.54 s
+        ahead = _moving_run(pf, **VISIBLE_BALL, seconds=1.0)
+        blind = _moving_run(pf, **VISIBLE_BALL, horizon=0.0, seconds=1.0)
+        # reference: blind −28 mm, ahead +168 mm; the threshold asks for 30 mm of the 196 mm
+        assert blind.min_clearance < ahead.min_clearance - 0.03, (
+            f"with horizon = 0 the field should see the distance only and let the ball come much "
+            f"closer than with horizon = {MOVING_HORIZON} s, but the clearances are "
+            f"{blind.min_clearance * 1000:.0f} mm and {ahead.min_clearance * 1000:.0f} mm: does "
+            "the horizon change the field (the predicted gap in place of the distance, for the "
+            "moving obstacle's pairs)?"
+        )
 
 
 @pytest.mark.points(2)
@@ -937,10 +986,10 @@ def test_moving_obstacle_velocity_matters(pf):
 @pytest.mark.time_limit(20)
 def test_moving_obstacle_hidden(pf):
     """the ball from the other side, just above another hold position"""
-    _needs(pf, *MOVING)
-    ball = dict(hold=(0.5, -0.1, 0.42), offset=(0.0, 0.0, 0.02), direction=(0.0, -1.0, 0.0))
-    run = _moving_run(pf, **ball, seconds=MOVING_SECONDS)  # reference clears 139 mm
-    _check_run(run, "a ball flying from +y past the end effector, 2 cm above it, at 2 m/s")
+    with _graded_with(pf, *MOVING):
+        ball = dict(hold=(0.5, -0.1, 0.42), offset=(0.0, 0.0, 0.02), direction=(0.0, -1.0, 0.0))
+        run = _moving_run(pf, **ball, seconds=MOVING_SECONDS)  # reference clears 139 mm
+        _check_run(run, "a ball flying from +y past the end effector, 2 cm above it, at 2 m/s")
 
 
 # ------------------------------------------------- planner + reactive layer
@@ -1027,7 +1076,8 @@ def _check_path_attractor(pf) -> None:
         )
 
 
-PREREQUISITES["path_attractor"] = ("test_path_attractor", _check_path_attractor)
+GRADER["path_attractor"] = _grader_attractor
+CHECKS["path_attractor"] = _check_path_attractor
 PLANNED = (*MOVING, "path_attractor")
 PLANNED_GAINS = dict(
     lookahead=0.3,
@@ -1154,14 +1204,14 @@ def test_path_attractor(pf):
 @pytest.mark.time_limit(30)
 def test_planned_path(pf):
     """planner + reactive layer: past a wall where the pure field stalls, a ball sweeping across"""
-    _needs(pf, *PLANNED)
-    run = _planned_run(pf, PLANNED_OBSTACLES, PLANNED_PATH, PLANNED_SWEEP)
-    # reference: clears everything by 95 mm, at the goal after 1.64 s, 13 mm from it at the end.
-    # Measured in the same loop: the pure field ends 394 mm away in front of the wall; the path
-    # alone (repulsive_gain = 0) is hit by the sweeping ball, 14 mm deep
-    _check_planned(
-        run, PLANNED_PATH, "following a planned path past a wall, a ball sweeping across"
-    )
+    with _graded_with(pf, *PLANNED):
+        run = _planned_run(pf, PLANNED_OBSTACLES, PLANNED_PATH, PLANNED_SWEEP)
+        # reference: clears everything by 95 mm, at the goal after 1.64 s, 13 mm from it at the end.
+        # Measured in the same loop: the pure field ends 394 mm away in front of the wall; the path
+        # alone (repulsive_gain = 0) is hit by the sweeping ball, 14 mm deep
+        _check_planned(
+            run, PLANNED_PATH, "following a planned path past a wall, a ball sweeping across"
+        )
 
 
 PLANNED_HIDDEN_OBSTACLES = (
@@ -1196,8 +1246,8 @@ PLANNED_HIDDEN_SWEEP = reactive.SinusoidPath(
 @pytest.mark.time_limit(30)
 def test_planned_path_hidden(pf):
     """planner + reactive layer with another wall, other balls and another sweep"""
-    _needs(pf, *PLANNED)
-    run = _planned_run(pf, PLANNED_HIDDEN_OBSTACLES, PLANNED_HIDDEN_PATH, PLANNED_HIDDEN_SWEEP)
-    # reference (another random_crossing): clears everything by 62 mm, at the goal after 1.74 s,
-    # 6 mm from it at the end; the pure field ends 419 mm away, the path alone is hit 11 mm deep
-    _check_planned(run, PLANNED_HIDDEN_PATH, "a planned path past another wall and sweep")
+    with _graded_with(pf, *PLANNED):
+        run = _planned_run(pf, PLANNED_HIDDEN_OBSTACLES, PLANNED_HIDDEN_PATH, PLANNED_HIDDEN_SWEEP)
+        # reference (another random_crossing): clears everything by 62 mm, at the goal after 1.74 s,
+        # 6 mm from it at the end; the pure field ends 419 mm away, the path alone is hit 11 mm deep
+        _check_planned(run, PLANNED_HIDDEN_PATH, "a planned path past another wall and sweep")

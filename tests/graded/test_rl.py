@@ -3,8 +3,9 @@ the cross-entropy update, running observation statistics, the ARS update and a s
 
 The grader computes every formula its own way (explicit loops and sums), knows the analytic
 gradient of a linear-Gaussian bandit, and measures a trained policy itself: it rebuilds the
-returned policy and rolls it out with ``labkit.rl.rollout`` on seeds of its own. A test that
-needs another exercise checks that one first, so a wrong helper is named as the cause.
+returned policy and rolls it out with ``labkit.rl.rollout`` on seeds of its own. A test of a
+function that calls another exercise runs with the grader's version of that one
+(:func:`~labkit.grading.checks.graded_with`), so a wrong helper costs its own tests only.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.grading.checks import fmt, prerequisite, returned_array
+from labkit.grading.checks import fmt, graded_with, returned_array
 from labkit.rl import Episode
 from labkit.rl.training import Normaliser, Training, evaluate
 
@@ -30,12 +31,19 @@ def rl():
 
 
 # ------------------------------------------------------------------ reward-to-go
-def _grader_reward_to_go(rewards: np.ndarray, discount: float) -> np.ndarray:
-    out = np.zeros_like(rewards)
-    for e in range(rewards.shape[0]):
-        for t in range(rewards.shape[1]):
-            out[e, t] = sum(discount ** (k - t) * rewards[e, k] for k in range(t, rewards.shape[1]))
-    return out
+def _grader_reward_to_go(rewards, discount: float = 1.0) -> np.ndarray:
+    rewards = np.asarray(rewards, dtype=float)
+    steps = np.arange(rewards.shape[1])
+    later = steps[None, :] >= steps[:, None]  # [t, k]: k counts towards G_t
+    powers = np.where(later, float(discount) ** np.maximum(steps[None, :] - steps[:, None], 0), 0)
+    return rewards @ powers.T
+
+
+def _graded_reinforce(rl):
+    """reinforce_gradient graded with the grader's reward_to_go where the submission's fails
+    its check."""
+    checks = {"reward_to_go": lambda rl: _check_reward_to_go(rl, (2, 4), 0.95, 4)}
+    return graded_with(rl, checks, reward_to_go=_grader_reward_to_go)
 
 
 def _check_reward_to_go(rl, shape, discount: float, seed: int) -> None:
@@ -101,30 +109,31 @@ def _grader_gradient(w, sigma, episodes, discount, baseline) -> np.ndarray:
 @pytest.mark.time_limit(10)
 def test_reinforce_gradient_formula(rl):
     """reinforce_gradient is the score-function estimate, with and without the baseline"""
-    with prerequisite("reward_to_go", "test_reward_to_go"):
-        _check_reward_to_go(rl, (2, 4), 0.95, 4)
-    episodes = _episodes(5, 6, 4, 3, 2)
-    w = np.random.default_rng(6).normal(size=(2, 3))
-    for baseline in (True, False):
-        got = returned_array(
-            rl.reinforce_gradient(w, 0.7, episodes, 0.95, baseline), "reinforce_gradient", (2, 3)
-        )
-        want = _grader_gradient(w, 0.7, episodes, 0.95, baseline)
-        if not np.allclose(got, want, rtol=1e-7, atol=1e-9):
-            other = _grader_gradient(w, 0.7, episodes, 0.95, not baseline)
-            if np.allclose(got, other, rtol=1e-7, atol=1e-9):
-                hint = f"it is the estimate {'without' if baseline else 'with'} the baseline"
-            elif np.allclose(got, -want, rtol=1e-7, atol=1e-9):
-                hint = "the sign is flipped: the score of the action taken is (a − W x) xᵀ / σ²"
-            else:
-                hint = (
-                    "check ∇ log π = (a − W x) xᵀ / σ², the reward-to-go G_t of each step, and "
-                    "the average over episodes"
-                )
-            raise AssertionError(
-                f"reinforce_gradient (baseline={baseline}, σ = 0.7, γ = 0.95, 6 episodes of 4 "
-                f"steps): got {fmt(got.ravel())}, expected {fmt(want.ravel())}: {hint}"
+    with _graded_reinforce(rl):
+        episodes = _episodes(5, 6, 4, 3, 2)
+        w = np.random.default_rng(6).normal(size=(2, 3))
+        for baseline in (True, False):
+            got = returned_array(
+                rl.reinforce_gradient(w, 0.7, episodes, 0.95, baseline),
+                "reinforce_gradient",
+                (2, 3),
             )
+            want = _grader_gradient(w, 0.7, episodes, 0.95, baseline)
+            if not np.allclose(got, want, rtol=1e-7, atol=1e-9):
+                other = _grader_gradient(w, 0.7, episodes, 0.95, not baseline)
+                if np.allclose(got, other, rtol=1e-7, atol=1e-9):
+                    hint = f"it is the estimate {'without' if baseline else 'with'} the baseline"
+                elif np.allclose(got, -want, rtol=1e-7, atol=1e-9):
+                    hint = "the sign is flipped: the score of the action taken is (a − W x) xᵀ / σ²"
+                else:
+                    hint = (
+                        "check ∇ log π = (a − W x) xᵀ / σ², the reward-to-go G_t of each step, and "
+                        "the average over episodes"
+                    )
+                raise AssertionError(
+                    f"reinforce_gradient (baseline={baseline}, σ = 0.7, γ = 0.95, 6 episodes of 4 "
+                    f"steps): got {fmt(got.ravel())}, expected {fmt(want.ravel())}: {hint}"
+                )
 
 
 def _bandit(seed: int, count: int, w, k, sigma) -> list[Episode]:
@@ -138,24 +147,25 @@ def _bandit(seed: int, count: int, w, k, sigma) -> list[Episode]:
 
 
 def _check_bandit(rl, seed: int, sigma: float) -> None:
-    w = np.array([[0.5, -0.2, 0.1], [0.0, 0.3, -0.4]])
-    k = np.array([[1.0, 0.0, 0.5], [-0.5, 0.8, 0.0]])
-    # J(W) = E[−‖(W − K)x + σε‖²] = −‖W − K‖²_F − mσ², so ∇J = −2 (W − K)
-    true = -2.0 * (w - k)
-    got = returned_array(
-        rl.reinforce_gradient(w, sigma, _bandit(seed, 20000, w, k, sigma), 1.0, True),
-        "reinforce_gradient",
-        (2, 3),
-    )
-    error = float(np.linalg.norm(got - true) / np.linalg.norm(true))
-    # relative error of the reference over 20000 episodes, seeds 0-9 (σ = 0.5): 0.023-0.079;
-    # without 1/σ² it is 3.0, with a flipped sign 2.0
-    assert error <= 0.2, (
-        f"reinforce_gradient on a linear-Gaussian bandit (σ = {sigma}, 20000 episodes): the "
-        f"estimate {fmt(got.ravel())} is {100 * error:.0f} % away from the true gradient "
-        f"−2(W − K) = {fmt(true.ravel())}. The score of a Gaussian is (a − W x)/σ² times xᵀ; "
-        "the estimate averages score × (G − b) over the episodes"
-    )
+    with _graded_reinforce(rl):
+        w = np.array([[0.5, -0.2, 0.1], [0.0, 0.3, -0.4]])
+        k = np.array([[1.0, 0.0, 0.5], [-0.5, 0.8, 0.0]])
+        # J(W) = E[−‖(W − K)x + σε‖²] = −‖W − K‖²_F − mσ², so ∇J = −2 (W − K)
+        true = -2.0 * (w - k)
+        got = returned_array(
+            rl.reinforce_gradient(w, sigma, _bandit(seed, 20000, w, k, sigma), 1.0, True),
+            "reinforce_gradient",
+            (2, 3),
+        )
+        error = float(np.linalg.norm(got - true) / np.linalg.norm(true))
+        # relative error of the reference over 20000 episodes, seeds 0-9 (σ = 0.5): 0.023-0.079;
+        # without 1/σ² it is 3.0, with a flipped sign 2.0
+        assert error <= 0.2, (
+            f"reinforce_gradient on a linear-Gaussian bandit (σ = {sigma}, 20000 episodes): the "
+            f"estimate {fmt(got.ravel())} is {100 * error:.0f} % away from the true gradient "
+            f"−2(W − K) = {fmt(true.ravel())}. The score of a Gaussian is (a − W x)/σ² times xᵀ; "
+            "the estimate averages score × (G − b) over the episodes"
+        )
 
 
 @pytest.mark.points(3)
@@ -329,56 +339,78 @@ def test_ars_step_other_sizes(rl):
     _check_ars_step(rl, (3, 5), 16, 8, 2)
 
 
-def _ars_prerequisites(rl) -> None:
-    with prerequisite("ars_step", "test_ars_step"):
-        _check_ars_step(rl, (2, 3), 6, 3, 0)
-    with prerequisite("normaliser_update", "test_normaliser_update"):
-        _check_normaliser(rl, (1, 5), 0.0, 0)
+def _grader_normaliser_update(state: Normaliser, batch) -> Normaliser:
+    batch = np.asarray(batch, dtype=float)
+    if len(batch) == 0:
+        return state
+    total = state.count + len(batch)
+    centre = batch.mean(axis=0)
+    shift = centre - state.mean
+    spread = ((batch - centre) ** 2).sum(axis=0)
+    return Normaliser(
+        total,
+        state.mean + shift * (len(batch) / total),
+        state.m2 + spread + shift**2 * (state.count * len(batch) / total),
+    )
+
+
+def _graded_ars(rl):
+    """ars graded with the grader's ars_step and normaliser_update where the submission's
+    fail their checks."""
+    checks = {
+        "ars_step": lambda rl: _check_ars_step(rl, (2, 3), 6, 3, 0),
+        "normaliser_update": lambda rl: _check_normaliser(rl, (1, 5), 0.0, 0),
+    }
+    return graded_with(
+        rl, checks, ars_step=_grader_ars_step, normaliser_update=_grader_normaliser_update
+    )
 
 
 def _check_ars_run(rl, seed: int, directions: int, top: int) -> None:
-    _ars_prerequisites(rl)
-    options = {"time_limit": 2.0}
-    run = rl.ars(
-        "cartpole/swingup",
-        10,
-        np.random.default_rng(seed),
-        directions=directions,
-        top=top,
-        env_options=options,
-        workers=0,
-    )
-    assert isinstance(run, Training), f"ars must return a labkit.rl.training.Training, got {run!r}"
-    assert run.curve.shape == (10,), (
-        f"ars: the learning curve must hold one mean return per iteration (10), got {run.curve.shape}"
-    )
-    assert run.steps == 10 * 2 * directions * 200, (
-        f"ars: {run.steps} environment steps recorded; 10 iterations of {2 * directions} "
-        f"episodes of 200 steps are {10 * 2 * directions * 200}"
-    )
-    returns = [e.total_return for e in evaluate(run, range(100, 105), **options)]
-    # mean return of the grader's 5 episodes (2 s each) after 10 iterations of the reference,
-    # seeds 0-7: 30 48 58 54 25 51 54 45 (min 24.6); θ = 0 returns 0.0
-    assert np.mean(returns) >= 10.0, (
-        f"ars (10 iterations, {directions} directions, seed {seed}) on cartpole swing-up: the "
-        f"grader's own episodes with your policy return {np.mean(returns):.1f} on average "
-        f"(curve {fmt(run.curve)}); the untrained policy returns 0, ARS should reach at least "
-        "10. Check that every iteration evaluates θ ± νδ on the same seed with the current "
-        "normaliser and that ars_step gets r⁺ and r⁻ in the order of the directions"
-    )
-    again = rl.ars(
-        "cartpole/swingup",
-        10,
-        np.random.default_rng(seed),
-        directions=directions,
-        top=top,
-        env_options=options,
-        workers=0,
-    )
-    assert np.array_equal(again.params, run.params), (
-        "ars: the same rng seed gave another policy — draw the directions and the episode seeds "
-        "from the rng given"
-    )
+    with _graded_ars(rl):
+        options = {"time_limit": 2.0}
+        run = rl.ars(
+            "cartpole/swingup",
+            10,
+            np.random.default_rng(seed),
+            directions=directions,
+            top=top,
+            env_options=options,
+            workers=0,
+        )
+        assert isinstance(run, Training), (
+            f"ars must return a labkit.rl.training.Training, got {run!r}"
+        )
+        assert run.curve.shape == (10,), (
+            f"ars: the learning curve must hold one mean return per iteration (10), got {run.curve.shape}"
+        )
+        assert run.steps == 10 * 2 * directions * 200, (
+            f"ars: {run.steps} environment steps recorded; 10 iterations of {2 * directions} "
+            f"episodes of 200 steps are {10 * 2 * directions * 200}"
+        )
+        returns = [e.total_return for e in evaluate(run, range(100, 105), **options)]
+        # mean return of the grader's 5 episodes (2 s each) after 10 iterations of the reference,
+        # seeds 0-7: 30 48 58 54 25 51 54 45 (min 24.6); θ = 0 returns 0.0
+        assert np.mean(returns) >= 10.0, (
+            f"ars (10 iterations, {directions} directions, seed {seed}) on cartpole swing-up: the "
+            f"grader's own episodes with your policy return {np.mean(returns):.1f} on average "
+            f"(curve {fmt(run.curve)}); the untrained policy returns 0, ARS should reach at least "
+            "10. Check that every iteration evaluates θ ± νδ on the same seed with the current "
+            "normaliser and that ars_step gets r⁺ and r⁻ in the order of the directions"
+        )
+        again = rl.ars(
+            "cartpole/swingup",
+            10,
+            np.random.default_rng(seed),
+            directions=directions,
+            top=top,
+            env_options=options,
+            workers=0,
+        )
+        assert np.array_equal(again.params, run.params), (
+            "ars: the same rng seed gave another policy — draw the directions and the episode seeds "
+            "from the rng given"
+        )
 
 
 @pytest.mark.points(3)
@@ -397,33 +429,35 @@ def test_ars_other_settings(rl):
 
 
 def _check_ars_reaches(rl, seed: int) -> None:
-    _ars_prerequisites(rl)
-    options = {"time_limit": 1.0}
-    run = rl.ars(
-        "franka/reach",
-        40,
-        np.random.default_rng(seed),
-        directions=8,
-        top=4,
-        step_size=0.1,
-        noise=0.05,
-        env_options=options,
-        workers=0,
-    )
-    assert isinstance(run, Training), f"ars must return a labkit.rl.training.Training, got {run!r}"
-    untrained = Training.untrained("franka/reach", "linear")
-    before = np.mean([e.total_return for e in evaluate(untrained, range(100, 105), **options)])
-    after = np.mean([e.total_return for e in evaluate(run, range(100, 105), **options)])
-    # the grader's 5 held-out targets (1 s episodes): θ = 0 returns -5.16; after 40
-    # iterations of the reference, seeds 0-9: -3.08 -2.69 -3.73 -3.92 -3.58 -3.99 -4.06
-    # -4.47 -2.99 -3.00 (worst -4.47); ars_step the wrong way round, seeds 0-2: -11.7 to -15.9
-    assert after >= -4.8, (
-        f"ars (40 iterations, 8 directions, seed {seed}) on Franka reach: the grader's own "
-        f"episodes with your policy return {after:.2f} on average (curve {fmt(run.curve)}), "
-        f"the untrained policy {before:.2f}; ARS should bring the hand closer, to at least "
-        "-4.8. Check that θ moves towards the better of θ ± νδ and that the observations are "
-        "normalised with the running mean and std"
-    )
+    with _graded_ars(rl):
+        options = {"time_limit": 1.0}
+        run = rl.ars(
+            "franka/reach",
+            40,
+            np.random.default_rng(seed),
+            directions=8,
+            top=4,
+            step_size=0.1,
+            noise=0.05,
+            env_options=options,
+            workers=0,
+        )
+        assert isinstance(run, Training), (
+            f"ars must return a labkit.rl.training.Training, got {run!r}"
+        )
+        untrained = Training.untrained("franka/reach", "linear")
+        before = np.mean([e.total_return for e in evaluate(untrained, range(100, 105), **options)])
+        after = np.mean([e.total_return for e in evaluate(run, range(100, 105), **options)])
+        # the grader's 5 held-out targets (1 s episodes): θ = 0 returns -5.16; after 40
+        # iterations of the reference, seeds 0-9: -3.08 -2.69 -3.73 -3.92 -3.58 -3.99 -4.06
+        # -4.47 -2.99 -3.00 (worst -4.47); ars_step the wrong way round, seeds 0-2: -11.7 to -15.9
+        assert after >= -4.8, (
+            f"ars (40 iterations, 8 directions, seed {seed}) on Franka reach: the grader's own "
+            f"episodes with your policy return {after:.2f} on average (curve {fmt(run.curve)}), "
+            f"the untrained policy {before:.2f}; ARS should bring the hand closer, to at least "
+            "-4.8. Check that θ moves towards the better of θ ± νδ and that the observations are "
+            "normalised with the running mean and std"
+        )
 
 
 @pytest.mark.points(2)

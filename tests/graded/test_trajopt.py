@@ -5,20 +5,25 @@ The grader evaluates every returned polynomial itself (its own powers of t, not 
 library's evaluation), re-checks Cartesian configurations with MuJoCo's forward kinematics,
 and solves the 2-D problem with its own IPOPT formulation (``nlpsol`` on a flat vector) from
 the same initial guess. A test of a function that needs another exercise (the via points
-need ``cubic_coefficients``) checks that one first, so a wrong helper is named as the cause.
+need ``cubic_coefficients``, CHOMP and STOMP their matrices) checks that one first and, where
+it is wrong, runs with the grader's own in its place, so a wrong helper costs its own tests.
 """
 
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
 
 import labkit
-from labkit.grading.checks import fmt, prerequisite, returned_array
+from labkit.grading.checks import fmt, graded_with, returned_array
+from labkit.planning.franka import FRANKA_QUERIES
+from labkit.robots.scenes import Box
 from labkit.trajopt import CartesianLine, Disc, PiecewisePolynomial, PlanarProblem
+from labkit.trajopt.franka import FrankaTrajectory
 
 # Time limits are about 10x what the reference needs in the student worker (under 0.3 s per
 # test on 2 shared cores), at least 10 s.
@@ -166,48 +171,47 @@ def _heuristic(points: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 
 def _check_via(trajopt, points: np.ndarray, times: np.ndarray) -> None:
-    with prerequisite("cubic_coefficients", "test_cubic_coefficients"):
-        _check_cubic(trajopt, 5, points.shape[1], 1.0)
-    result = trajopt.via_point_trajectory(points, times)
-    assert isinstance(result, PiecewisePolynomial), (
-        "via_point_trajectory must return a labkit.trajopt.PiecewisePolynomial (one Polynomial "
-        f"per segment), got {type(result).__name__}"
-    )
-    assert len(result.segments) == len(points) - 1, (
-        f"{len(points)} via points make {len(points) - 1} segments, got {len(result.segments)}"
-    )
-    durations = np.array([s.duration for s in result.segments])
-    assert np.allclose(durations, np.diff(times)), (
-        f"segment durations {fmt(durations)} must be the gaps between the times {fmt(times)}"
-    )
-    expected_v = _heuristic(points, times)
-    for k, segment in enumerate(result.segments):
-        a = returned_array(segment.coefficients, f"segment {k}'s coefficients", (None, None))
-        for end, t, target, velocity in (
-            ("start", 0.0, points[k], expected_v[k]),
-            ("end", segment.duration, points[k + 1], expected_v[k + 1]),
-        ):
-            q = _powers(a, t, 0)
-            assert np.allclose(q, target, atol=1e-8), (
-                f"segment {k} must {'start' if end == 'start' else 'end'} at via point "
-                f"{k if end == 'start' else k + 1} = {fmt(target)}, it is at {fmt(q)}"
-            )
-            v = _powers(a, t, 1)
-            if not np.allclose(v, velocity, atol=1e-8):
-                j = int(np.argmax(np.abs(v - velocity)))
-                where = k if end == "start" else k + 1
-                rest = where in (0, len(points) - 1)
-                raise AssertionError(
-                    f"the velocity at via point {where} (segment {k}'s {end}) is {v[j]:.4g} on "
-                    f"joint {j}, expected {velocity[j]:.4g}: "
-                    + (
-                        "the trajectory starts and ends at rest"
-                        if rest
-                        else "use the average of the neighbouring slopes where they have the "
-                        "same sign and 0 where the joint turns round (and the same value on "
-                        "both segments, so the velocity is continuous)"
-                    )
+    with _graded_with(trajopt, "cubic_coefficients"):
+        result = trajopt.via_point_trajectory(points, times)
+        assert isinstance(result, PiecewisePolynomial), (
+            "via_point_trajectory must return a labkit.trajopt.PiecewisePolynomial (one Polynomial "
+            f"per segment), got {type(result).__name__}"
+        )
+        assert len(result.segments) == len(points) - 1, (
+            f"{len(points)} via points make {len(points) - 1} segments, got {len(result.segments)}"
+        )
+        durations = np.array([s.duration for s in result.segments])
+        assert np.allclose(durations, np.diff(times)), (
+            f"segment durations {fmt(durations)} must be the gaps between the times {fmt(times)}"
+        )
+        expected_v = _heuristic(points, times)
+        for k, segment in enumerate(result.segments):
+            a = returned_array(segment.coefficients, f"segment {k}'s coefficients", (None, None))
+            for end, t, target, velocity in (
+                ("start", 0.0, points[k], expected_v[k]),
+                ("end", segment.duration, points[k + 1], expected_v[k + 1]),
+            ):
+                q = _powers(a, t, 0)
+                assert np.allclose(q, target, atol=1e-8), (
+                    f"segment {k} must {'start' if end == 'start' else 'end'} at via point "
+                    f"{k if end == 'start' else k + 1} = {fmt(target)}, it is at {fmt(q)}"
                 )
+                v = _powers(a, t, 1)
+                if not np.allclose(v, velocity, atol=1e-8):
+                    j = int(np.argmax(np.abs(v - velocity)))
+                    where = k if end == "start" else k + 1
+                    rest = where in (0, len(points) - 1)
+                    raise AssertionError(
+                        f"the velocity at via point {where} (segment {k}'s {end}) is {v[j]:.4g} on "
+                        f"joint {j}, expected {velocity[j]:.4g}: "
+                        + (
+                            "the trajectory starts and ends at rest"
+                            if rest
+                            else "use the average of the neighbouring slopes where they have the "
+                            "same sign and 0 where the joint turns round (and the same value on "
+                            "both segments, so the velocity is continuous)"
+                        )
+                    )
 
 
 @pytest.mark.points(2)
@@ -480,8 +484,10 @@ def test_planar_path_more_constraints(trajopt):
 # TrajectoryObjective (its smoothness is np.diff of the knots, not the student's matrix).
 
 
+# A hidden test's problem is a FrankaTrajectory of its own, its warm start beside the hidden
+# tests (tests/graded/hidden_data/, which the student release leaves out).
 @functools.cache
-def _franka(name: str):
+def _franka(name):
     from labkit.trajopt import ObstacleCost
     from labkit.trajopt.franka import trajectory_problem
 
@@ -489,13 +495,25 @@ def _franka(name: str):
     return problem, ObstacleCost(problem)
 
 
-def _initial(name: str, start: str) -> np.ndarray:
-    from labkit.trajopt.franka import PROBLEMS, warm_start
+def _initial(name, start: str) -> np.ndarray:
+    from labkit.trajopt.franka import trajectory_spec, warm_start
 
     problem, _ = _franka(name)
     if start == "straight":
-        return problem.straight_line(np.array(PROBLEMS[name].goal_q))
+        return problem.straight_line(np.array(trajectory_spec(name).goal_q))
     return warm_start(name)
+
+
+#: held back for the hidden tests: the table without its clutter, a thin wall across the way
+#: of the clutter's query (its warm start: RRT-Connect + shortcut, scripts/make_warm_starts.py)
+TABLE_WALL = FrankaTrajectory(
+    "table",
+    *FRANKA_QUERIES["table_clutter"],
+    3.0,
+    obstacles=(Box(pos=(0.5, 0.0, 0.40), size=(0.10, 0.015, 0.12), name="wall"),),
+    name="table_wall",
+    warm_starts=Path(__file__).with_name("hidden_data") / "trajopt_warm_starts.npz",
+)
 
 
 def _grader_difference_matrix(n: int, order: int) -> np.ndarray:
@@ -520,6 +538,49 @@ def _check_matrix(trajopt, function: str, order: int, idea: str) -> None:
             "gives — write the difference matrix of the interior knots first (one row per "
             "difference, the fixed ends left out) and multiply its transpose by it"
         )
+
+
+# ------------------------------------------------- the grader's own helpers
+# A test of a function that builds on another exercise runs with the grader's version of
+# that one where the submission's fails its own check (graded_with).
+def _grader_cubic(q0, qf, v0, vf, duration: float) -> np.ndarray:
+    t = float(duration)
+    conditions = np.array(
+        [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [1.0, t, t**2, t**3],
+            [0.0, 1.0, 2 * t, 3 * t**2],
+        ]
+    )
+    values = np.stack([np.asarray(v, dtype=float).reshape(-1) for v in (q0, v0, qf, vf)])
+    return np.linalg.solve(conditions, values)
+
+
+def _grader_gram(n: int, order: int) -> np.ndarray:
+    difference = _grader_difference_matrix(int(n), order)
+    return difference.T @ difference
+
+
+GRADER = {
+    "cubic_coefficients": _grader_cubic,
+    "smoothness_matrix": lambda n: _grader_gram(n, 1),
+    "acceleration_matrix": lambda n: _grader_gram(n, 2),
+}
+CHECKS = {
+    "cubic_coefficients": lambda trajopt: _check_cubic(trajopt, 5, 3, 1.0),
+    "smoothness_matrix": lambda trajopt: _check_matrix(
+        trajopt, "smoothness_matrix", 1, "the n steps q_{k+1} − q_k"
+    ),
+    "acceleration_matrix": lambda trajopt: _check_matrix(
+        trajopt, "acceleration_matrix", 2, "the n+1 second differences"
+    ),
+}
+
+
+def _graded_with(trajopt, name: str):
+    """The block runs with the grader's ``name`` where the submission's fails its check."""
+    return graded_with(trajopt, {name: CHECKS[name]}, **{name: GRADER[name]})
 
 
 @pytest.mark.points(2)
@@ -581,42 +642,44 @@ def _check_valid(function: str, problem, knots: np.ndarray, label: str) -> None:
     )
 
 
-def _check_chomp(trajopt, name: str, start: str) -> None:
+def _check_chomp(trajopt, name, start: str) -> None:
     from labkit.trajopt import TrajectoryObjective
 
-    with prerequisite("smoothness_matrix", "test_smoothness_matrix"):
-        _check_matrix(trajopt, "smoothness_matrix", 1, "the n steps q_{k+1} − q_k")
-    problem, costs = _franka(name)
-    initial = _initial(name, start)
-    result = trajopt.chomp(problem, initial.copy(), iterations=60, costs=costs)
-    iterates = _iterates(result, "chomp", problem, 60, initial)
-    label = f"{name} from the {'straight line' if start == 'straight' else 'warm start'}"
-    # the reference falls by 45-94 % on these problems (measured, T = 3 s); the wrong sign
-    # by at most 1.7 % (it halves every step)
-    _check_descent("chomp", TrajectoryObjective(costs, 0.1, 1.0, 1), iterates, label, 0.8)
-    _check_valid("chomp", problem, iterates[-1], label)
+    with _graded_with(trajopt, "smoothness_matrix"):
+        problem, costs = _franka(name)
+        initial = _initial(name, start)
+        result = trajopt.chomp(problem, initial.copy(), iterations=60, costs=costs)
+        iterates = _iterates(result, "chomp", problem, 60, initial)
+        label = (
+            f"{problem.name} from the {'straight line' if start == 'straight' else 'warm start'}"
+        )
+        # the reference falls by 45-94 % on these problems (measured, T = 3 s); the wrong sign
+        # by at most 1.7 % (it halves every step)
+        _check_descent("chomp", TrajectoryObjective(costs, 0.1, 1.0, 1), iterates, label, 0.8)
+        _check_valid("chomp", problem, iterates[-1], label)
 
 
 @pytest.mark.points(2)
 @pytest.mark.time_limit(30)
 def test_chomp_smoothest_step(trajopt):
     """chomp's covariant step: without obstacles one step reaches the smoothest trajectory"""
-    with prerequisite("smoothness_matrix", "test_smoothness_matrix"):
-        _check_matrix(trajopt, "smoothness_matrix", 1, "the n steps q_{k+1} − q_k")
-    problem, costs = _franka("table_clutter")
-    initial = _initial("table_clutter", "straight")
-    result = trajopt.chomp(problem, initial.copy(), iterations=1, obstacle_weight=0.0, costs=costs)
-    iterates = _iterates(result, "chomp", problem, 1, initial)
-    smoothest = np.linspace(initial[0], initial[-1], problem.knots + 1)
-    error = np.abs(iterates[1] - smoothest).max()
-    # the reference lands on it to 1e-15; a plain gradient step leaves 18-73 % of the
-    # smoothness cost above the optimum (measured), 0.03 rad and more
-    assert error <= 1e-6, (
-        f"chomp with obstacle_weight=0 and eta=1: one step should land on the smoothest "
-        f"trajectory (the knots evenly spaced on the line from q_0 to q_N), but a knot is "
-        f"{error:.3g} rad from it: the covariant step is A⁻¹ ∇U, the gradient ∇U = Aξ + b "
-        "with b from the fixed ends"
-    )
+    with _graded_with(trajopt, "smoothness_matrix"):
+        problem, costs = _franka("table_clutter")
+        initial = _initial("table_clutter", "straight")
+        result = trajopt.chomp(
+            problem, initial.copy(), iterations=1, obstacle_weight=0.0, costs=costs
+        )
+        iterates = _iterates(result, "chomp", problem, 1, initial)
+        smoothest = np.linspace(initial[0], initial[-1], problem.knots + 1)
+        error = np.abs(iterates[1] - smoothest).max()
+        # the reference lands on it to 1e-15; a plain gradient step leaves 18-73 % of the
+        # smoothness cost above the optimum (measured), 0.03 rad and more
+        assert error <= 1e-6, (
+            f"chomp with obstacle_weight=0 and eta=1: one step should land on the smoothest "
+            f"trajectory (the knots evenly spaced on the line from q_0 to q_N), but a knot is "
+            f"{error:.3g} rad from it: the covariant step is A⁻¹ ∇U, the gradient ∇U = Aξ + b "
+            "with b from the fixed ends"
+        )
 
 
 @pytest.mark.points(3)
@@ -632,33 +695,34 @@ def test_chomp_lowers_its_objective(trajopt):
 def test_chomp_other_problems(trajopt):
     """chomp from the warm start in the shelf, and from a straight line over a wall on the table"""
     _check_chomp(trajopt, "shelf", "warm")
-    _check_chomp(trajopt, "table_wall", "straight")
+    _check_chomp(trajopt, TABLE_WALL, "straight")
 
 
-def _check_stomp(trajopt, name: str, start: str, seed: int) -> None:
+def _check_stomp(trajopt, name, start: str, seed: int) -> None:
     from labkit.trajopt import TrajectoryObjective, smoothness
 
-    with prerequisite("acceleration_matrix", "test_acceleration_matrix"):
-        _check_matrix(trajopt, "acceleration_matrix", 2, "the n+1 second differences")
-    problem, costs = _franka(name)
-    initial = _initial(name, start)
-    result = trajopt.stomp(problem, initial.copy(), np.random.default_rng(seed), costs=costs)
-    iterates = _iterates(result, "stomp", problem, 40, initial)
-    label = f"{name} from the {'straight line' if start == 'straight' else 'warm start'}"
-    # the reference ends at 0.0-0.6 % of the start from straight lines and 0.1-3.8 % from the
-    # warm starts of these problems (measured, seeds 0-7, T = 3 s); the shelf's warm start is
-    # left out: at seed 4 of 8 STOMP (which has no torque-rate term) ends 1 % over that limit
-    _check_descent("stomp", TrajectoryObjective(costs, 1.0, 1.0, 2), iterates, label, 0.25)
-    if start == "straight":
-        bumps = smoothness(iterates[-1], order=2)
-        # the reference ends at 0.0009-0.0018 rad² from straight lines (seeds 0-7); without
-        # the smoothing M the noise stays in the result, 0.13-1.6 (measured)
-        assert bumps <= 0.01, (
-            f"stomp ({label}): the result's acceleration cost ½Σ‖q̈‖² is {bumps:.3g} rad²: "
-            "the noise stays in the trajectory — smooth the update with M (R⁻¹, scaled) before "
-            "adding it"
+    with _graded_with(trajopt, "acceleration_matrix"):
+        problem, costs = _franka(name)
+        initial = _initial(name, start)
+        result = trajopt.stomp(problem, initial.copy(), np.random.default_rng(seed), costs=costs)
+        iterates = _iterates(result, "stomp", problem, 40, initial)
+        label = (
+            f"{problem.name} from the {'straight line' if start == 'straight' else 'warm start'}"
         )
-    _check_valid("stomp", problem, iterates[-1], label)
+        # the reference ends at 0.0-0.6 % of the start from straight lines and 0.1-3.8 % from the
+        # warm starts of these problems (measured, seeds 0-7, T = 3 s); the shelf's warm start is
+        # left out: at seed 4 of 8 STOMP (which has no torque-rate term) ends 1 % over that limit
+        _check_descent("stomp", TrajectoryObjective(costs, 1.0, 1.0, 2), iterates, label, 0.25)
+        if start == "straight":
+            bumps = smoothness(iterates[-1], order=2)
+            # the reference ends at 0.0009-0.0018 rad² from straight lines (seeds 0-7); without
+            # the smoothing M the noise stays in the result, 0.13-1.6 (measured)
+            assert bumps <= 0.01, (
+                f"stomp ({label}): the result's acceleration cost ½Σ‖q̈‖² is {bumps:.3g} rad²: "
+                "the noise stays in the trajectory — smooth the update with M (R⁻¹, scaled) before "
+                "adding it"
+            )
+        _check_valid("stomp", problem, iterates[-1], label)
 
 
 @pytest.mark.points(3)
@@ -700,18 +764,18 @@ def test_stomp_draws_from_its_generator(trajopt):
 def test_stomp_other_problems(trajopt):
     """stomp from a straight line through the window, and from a warm start over a wall"""
     _check_stomp(trajopt, "narrow_passage", "straight", 3)
-    _check_stomp(trajopt, "table_wall", "warm", 4)
+    _check_stomp(trajopt, TABLE_WALL, "warm", 4)
 
 
 # ------------------------------------------------------------ SCP
 @functools.cache
-def _program(name: str):
+def _program(name):
     from labkit.trajopt import TrajectoryProgram
 
     return TrajectoryProgram(_franka(name)[0])
 
 
-def _check_scp(trajopt, name: str) -> None:
+def _check_scp(trajopt, name) -> None:
     from labkit.trajopt import ScpResult
     from labkit.trajopt.franka import warm_start
 
@@ -737,7 +801,7 @@ def _check_scp(trajopt, name: str) -> None:
             returned_array(after, "scp's accepted iterates", problem.shape), penalty
         )
         assert new <= old + 1e-9 * max(1.0, abs(old)), (
-            f"scp ({name}) accepted step {i}, which raised the merit f + μ·violation at μ = "
+            f"scp ({problem.name}) accepted step {i}, which raised the merit f + μ·violation at μ = "
             f"{penalty:g} from {old:.6g} to {new:.6g}: accept a step only when the actual "
             "improvement is at least a fraction of the improvement the convex model predicted, "
             "and shrink the trust region otherwise"
@@ -745,7 +809,7 @@ def _check_scp(trajopt, name: str) -> None:
     assert np.allclose(positions, accepted[-1][0], atol=1e-12), (
         "scp's positions must be its last accepted iterate"
     )
-    _check_valid("scp", problem, positions, f"{name} from the warm start")
+    _check_valid("scp", problem, positions, f"{problem.name} from the warm start")
 
 
 @pytest.mark.points(3)
@@ -760,4 +824,4 @@ def test_scp_accepts_only_improvements(trajopt):
 @pytest.mark.time_limit(240)
 def test_scp_other_problem(trajopt):
     """scp from the warm start over a wall on the table (a scene the notebook does not show)"""
-    _check_scp(trajopt, "table_wall")
+    _check_scp(trajopt, TABLE_WALL)
