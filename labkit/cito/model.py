@@ -27,6 +27,7 @@ import casadi
 import numpy as np
 
 from labkit.cito.algebra import is_symbolic
+from labkit.returns import register_return_type
 
 __all__ = ["SrbModel", "euler_rates", "rotation", "rotation_to_euler"]
 
@@ -166,3 +167,13 @@ class SrbModel:
     def weight(self) -> float:
         """m ‖g‖ (N): the total normal force that holds the body up."""
         return self.mass * float(np.linalg.norm(self.gravity))
+
+
+# A model crosses the worker's wire when a submission's function passes it to one of the
+# grader's (srb_step handing it to the grader's srb_dynamics); its constructor checks it.
+register_return_type(
+    SrbModel,
+    "srb_model",
+    lambda m: (m.mass, m.inertia, m.gravity, m.feet, m.foot_radius),
+    lambda mass, inertia, gravity, feet, radius: SrbModel(mass, inertia, gravity, feet, radius),
+)

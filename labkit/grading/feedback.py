@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import signal
 import traceback
+from dataclasses import dataclass
 from types import CodeType, TracebackType
 
 from labkit.grading.paths import scrub_paths
@@ -30,8 +31,10 @@ __all__ = [
     "FixtureTimeLimitExceeded",
     "StudentException",
     "TimeLimitExceeded",
+    "Where",
     "describe",
     "describe_exit",
+    "innermost",
     "time_limit_message",
     "truncate",
     "with_line_numbers",
@@ -52,6 +55,47 @@ class TimeLimitExceeded(GraderInterrupt):
     def __init__(self, limit: float):
         super().__init__(time_limit_message(limit))
         self.limit = limit
+        #: where the submission was when the limit was reached (see :meth:`locate`)
+        self.where: Where | None = None
+
+    def locate(self, where: Where | None) -> TimeLimitExceeded:
+        """Say in the message where the submission's code was (nothing when ``where`` is None):
+        "… rrt was running, in steer (planning.py, line 12)"."""
+        self.where = where
+        if where is not None:
+            inside = "" if where.function == where.called else f", in {where.function}"
+            self.args = (
+                f"{time_limit_message(self.limit)} When it was reached, {where.called} was "
+                f"running{inside} ({where.display}, line {where.line}).",
+            )
+        return self
+
+
+@dataclass(frozen=True)
+class Where:
+    """Where a submission's code was: the exercise function the grader had called
+    (``called``, the outermost frame in the submission), and the innermost frame there
+    (``function``, ``display`` file, ``line``)."""
+
+    topic: str
+    called: str
+    function: str
+    display: str
+    line: int
+
+
+def innermost(tb: TracebackType | None) -> Where | None:
+    """The :class:`Where` of a traceback (in-process grading): its outermost and innermost
+    frames inside a submission file, or None when no frame is there."""
+    frames = [
+        (frame, info)
+        for frame in traceback.extract_tb(tb)
+        if (info := submission_file(frame.filename)) is not None
+    ]
+    if not frames:
+        return None
+    (outer, (topic, _)), (inner, (_, display)) = frames[0], frames[-1]
+    return Where(topic, outer.name, inner.name, display, inner.lineno or 0)
 
 
 class FixtureTimeLimitExceeded(TimeLimitExceeded, Exception):

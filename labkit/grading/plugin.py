@@ -48,6 +48,7 @@ from labkit.grading.feedback import (
     FixtureTimeLimitExceeded,
     TimeLimitExceeded,
     describe,
+    innermost,
     truncate,
     with_line_numbers,
 )
@@ -245,6 +246,8 @@ class _Grading:
 
     # ---------------------------------------------------------- time limit
     def _on_alarm(self, signum, frame) -> None:
+        if self.session is not None and self.session.locating:
+            return  # the session is reading where the worker was: the limit is already raised
         if self._armed:
             raise self._error(self._limit)
 
@@ -337,6 +340,12 @@ class _Grading:
             call.excinfo = pytest.ExceptionInfo.from_exception(
                 with_line_numbers(call.excinfo.value)
             )
+            error = call.excinfo.value
+            if isinstance(error, TimeLimitExceeded):
+                if error.where is None:  # in-process: the traceback runs through the submission
+                    error.locate(innermost(error.__traceback__))
+                if error.where is not None and call.when == "call":
+                    self._refuse(error, item.name)
         report = yield
         outcome = item.stash.get(_OUTCOME, None)
         if outcome is None:
@@ -356,6 +365,30 @@ class _Grading:
             ("labkit", {"points": info.points, "visibility": info.visibility, "feedback": message})
         )
         return report
+
+    def _refuse(self, error: TimeLimitExceeded, test: str) -> None:
+        """The first hang of a function spares its other tests the wait: from now on a call to
+        the exercise function that was running when ``test`` reached its limit raises at
+        once (from the grader and from the submission's other functions alike), in the
+        worker and in process the same way."""
+        where = error.where
+        message = (
+            f"{where.called} did not finish within the time limit of {test} ({error.limit:g} s; "
+            f"it was in {where.function}, {where.display}, line {where.line}), so it is not run "
+            f"again in this submission's other tests, to spare them the wait: fix the endless "
+            f"loop in {where.called} first"
+        )
+
+        if self.session is not None:
+            self.session.refuse(where.topic, where.called, message)
+            return
+
+        def refused(*args, **kwargs):
+            raise submission.SubmissionError(message)
+
+        module = submission.exercise(where.topic)
+        if callable(getattr(module, where.called, None)):
+            setattr(module, where.called, refused)
 
     def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
         properties = dict(report.user_properties).get("labkit")

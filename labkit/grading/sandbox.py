@@ -14,9 +14,11 @@ import functools
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -193,6 +195,7 @@ class WorkerProcess:
         self.proc = self.child.proc
         self.reader = wire.FrameReader(self.replies)
         self.ready = False
+        self.home = staging.home
         self.dead = False
         #: robot tokens this worker holds a copy of → ids of the extra attributes it was sent
         self.robots: dict[int, dict[str, int]] = {}
@@ -240,6 +243,28 @@ class WorkerProcess:
                 raise wire.WireError("the worker did not start properly")
             self.ready = True
         return wire.read_message(self.reader)
+
+    def stack(self, wait: float = 1.0) -> str:
+        """The worker's Python stack now (faulthandler's text, most recent call first), or ''
+        when it cannot say: asked with ``SIGUSR1``, read once the file stops growing."""
+        from labkit.grading.worker import STACK_FILE
+
+        path = self.home / STACK_FILE
+        try:
+            self.proc.send_signal(signal.SIGUSR1)
+        except (OSError, ValueError):
+            return ""
+        text, deadline = "", time.monotonic() + wait
+        while time.monotonic() < deadline:
+            time.sleep(0.02)
+            try:
+                now = path.read_text(errors="replace")
+            except OSError:
+                continue
+            if now and now == text:
+                return now
+            text = now
+        return text
 
     def kill(self) -> None:
         """Kill the worker and everything it started (idempotent, safe in a signal storm)."""

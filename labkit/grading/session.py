@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import atexit
 import builtins
+import os
 import pickle
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -18,13 +20,17 @@ import numpy as np
 
 from labkit.grading import wire
 from labkit.grading.calls import Call, robot_token
-from labkit.grading.feedback import StudentException, describe_exit
+from labkit.grading.feedback import StudentException, TimeLimitExceeded, Where, describe_exit
 from labkit.grading.proxies import ProxyModule, RemoteObject
 from labkit.grading.sandbox import DEFAULT_MEMORY_LIMIT, Staging, WorkerProcess
 from labkit.robots import _pickle as _robot_pickle
 from labkit.submission import ROOT, GraderInterrupt, SubmissionError, topics
 
 __all__ = ["Session", "WorkerDied"]
+
+
+#: a frame of faulthandler's dump: ``  File "/…/planning.py", line 12 in steer``
+_FRAME = re.compile(r'^\s*File "(?P<path>[^"]+)", line (?P<line>\d+) in (?P<name>\S+)', re.M)
 
 
 class WorkerDied(SubmissionError):
@@ -34,9 +40,11 @@ class WorkerDied(SubmissionError):
 _exception_types: dict[str, type] = {}
 
 
-def _student_exception(fields: dict, memory_limit: str) -> StudentException:
+def _student_exception(fields: dict, memory_limit: str) -> Exception:
     name = str(fields.get("type") or "Exception")[:100]
     message = str(fields.get("message") or "")
+    if fields.get("refused") is True:
+        return SubmissionError(message)  # a refused function (Session.refuse), as in process
     cls = StudentException
     base = getattr(builtins, name, None) if fields.get("builtin") is True else None
     if isinstance(base, type) and issubclass(base, Exception) and base is not Exception:
@@ -85,6 +93,10 @@ class Session:
         #: per topic, the grader's versions of exercise functions the submission's own calls
         #: reach instead of its own (:meth:`substitute`), and what the worker has of them
         self.substitutes: dict[str, dict[str, Callable]] = {}
+        #: while the worker's stack is read after a time limit (the alarm does not repeat then)
+        self.locating = False
+        #: per topic, functions that reached a time limit and are not run again (:meth:`refuse`)
+        self.refused: dict[str, dict[str, str]] = {}
         self._substitutes_sent: dict[str, dict[str, Callable]] = {}
         self._substitutes_generation = 0
         atexit.register(self.close)
@@ -103,19 +115,46 @@ class Session:
         else:
             self.substitutes.pop(topic, None)
 
+    def refuse(self, topic: str, name: str, message: str) -> None:
+        """From now on the submission's ``name`` of ``topic`` raises ``SubmissionError(message)``
+        at once (it did not finish before): a call from the grader never reaches the worker,
+        and in the worker (this one and the next) a call from the submission's other functions
+        raises there. A substitution of :meth:`substitute` takes precedence."""
+        self.refused.setdefault(topic, {})[name] = message
+
+    def where(self, worker: WorkerProcess) -> Where | None:
+        """Where ``worker``'s code is now (its stack, asked for; None when it cannot say or is
+        not in the submission): the outermost and innermost frames in the submission."""
+        folder = str(self.staging.submission) + os.sep if self.staging is not None else None
+        if folder is None:
+            return None
+        frames = [
+            (m["path"], int(m["line"]), m["name"])
+            for m in _FRAME.finditer(worker.stack())
+            if m["path"].startswith(folder)
+        ]
+        if not frames:
+            return None
+        (inner_path, line, inner), (outer_path, _, outer) = frames[0], frames[-1]  # newest first
+        return Where(Path(outer_path).stem, outer, inner, self.display(Path(inner_path).stem), line)
+
     def _substitute_messages(self, worker: WorkerProcess, call: Call) -> list[bytes]:
         """The requests that bring the worker's substitutions up to date (see
         :meth:`substitute`); all of them again when its callback numbers were given anew."""
         if self._substitutes_generation != worker.callback_generation:
             self._substitutes_sent = {}
         messages = []
-        for topic in sorted(set(self.substitutes) | set(self._substitutes_sent)):
-            wanted = self.substitutes.get(topic, {})
+        for topic in sorted(
+            set(self.substitutes) | set(self.refused) | set(self._substitutes_sent)
+        ):
+            functions = self.substitutes.get(topic, {})
+            refused = {n: m for n, m in self.refused.get(topic, {}).items() if n not in functions}
+            wanted = {**functions, **refused}
             sent = self._substitutes_sent.get(topic, {})
             if wanted.keys() == sent.keys() and all(wanted[n] is sent[n] for n in wanted):
                 continue
-            messages.append(call.dumps(("substitute", topic, wanted)))
-            self._substitutes_sent[topic] = dict(wanted)
+            messages.append(call.dumps(("substitute", topic, functions, refused)))
+            self._substitutes_sent[topic] = wanted
         self._substitutes_generation = worker.callback_generation
         return messages
 
@@ -229,6 +268,14 @@ class Session:
                 if header.get("kind") == "error" and call.callback_error is not None:
                     raise call.callback_error  # the grader's own check failed inside the call
                 return header, blobs
+        except TimeLimitExceeded as error:  # say where the code was before the worker goes
+            if error.where is None:
+                self.locating = True  # the repeated alarm waits (labkit.grading.plugin)
+                try:
+                    error.locate(self.where(worker))
+                finally:
+                    self.locating = False
+            raise
         except (BrokenPipeError, ConnectionError):
             raise self._died(worker) from None
         except wire.WireError as error:
@@ -283,6 +330,9 @@ class Session:
         proxy._install(header["functions"], values if isinstance(values, dict) else {})
 
     def call(self, topic: str, name: str, args: tuple, kwargs: dict):
+        refused = self.refused.get(topic, {}).get(name)
+        if refused is not None and name not in self.substitutes.get(topic, {}):
+            raise SubmissionError(refused)
         reply = self.request(("call", topic, name, args, kwargs))
         self._apply_effects(reply, args, kwargs)
         return self._answer(reply, name)

@@ -22,7 +22,14 @@ It answers requests (pickled, from the grader) one at a time:
   An answer to a call also carries its ``effects``: the arrays and robots among the
   arguments that the call changed, so that side effects reach the grader as in-process;
 - ``("seed", n)`` seeds numpy's legacy global generator and ``random`` (sent before each
-  test, no answer), so that code using them gets the same numbers every run.
+  test, no answer), so that code using them gets the same numbers every run;
+- ``("substitute", topic, {name: function})`` puts the grader's functions (called back) in
+  the place of the submission's own in its module (no answer; see
+  :func:`labkit.grading.checks.graded_with`).
+
+On ``SIGUSR1`` the worker writes its Python stack to :data:`STACK_FILE` in its working
+directory (:mod:`faulthandler`, which works in the middle of a C call too): the grader asks
+for it when a time limit is reached, to say where the code was.
 
 Robots (any class with ``_compact_pickle``: the arm, the quadruped) arrive as a
 cache token plus their state; the worker keeps one copy per token.
@@ -50,7 +57,12 @@ from labkit.grading.wire import (
     write_message,
 )
 
-__all__ = ["BOOT", "main"]
+__all__ = ["BOOT", "STACK_FILE", "main"]
+
+#: where the worker writes its stack when the grader asks (in its working directory)
+STACK_FILE = ".labkit-stack.txt"
+#: the open stack file (faulthandler writes to its descriptor; it must stay open)
+_stack_file = None
 
 #: what ``python -I -S -c`` runs; ``sys.argv[1]`` is the JSON configuration
 BOOT = (
@@ -238,10 +250,13 @@ class _Worker:
             values[name] = value
         return functions, values
 
-    def substitute(self, topic: str, functions: dict) -> None:
+    def substitute(self, topic: str, functions: dict, refused: dict | None = None) -> None:
         """Put the grader's ``functions`` (callbacks) in the place of the submission's own in
         its module's globals, after restoring what an earlier substitution replaced: the
-        submission's other functions then call the grader's versions."""
+        submission's other functions then call the grader's versions. Each name of
+        ``refused`` (name → message) becomes a function that raises a ``SubmissionError``
+        with the message (a function that did not finish before is not run again)."""
+        functions = {**{n: _refuser(m) for n, m in (refused or {}).items()}, **functions}
         from labkit.submission import SubmissionError
 
         try:
@@ -270,6 +285,9 @@ class _Worker:
             self.send("load_error", message=_text(error))
             return
         functions, values = self.describe_module(module)
+        for name, original in self.originals.get(topic, {}).items():  # the submission's own
+            if name in functions and callable(original):
+                functions[name] = _parameters(original)
         self.send_value("loaded", values, functions=functions)
 
     def call(self, topic: str, name: str, args: tuple, kwargs: dict) -> None:
@@ -316,6 +334,7 @@ class _Worker:
                 where = [info[1], frame.lineno]
         cls = type(error)
         return {
+            "refused": getattr(error, "_labkit_refused", False) is True,
             "type": cls.__name__,
             "builtin": cls.__module__ == "builtins"
             and getattr(builtins, cls.__name__, None) is cls,
@@ -391,7 +410,7 @@ class _Worker:
             np.random.seed(request[1])  # noqa: NPY002 - the legacy generator is what is seeded
             random.seed(request[1])
         elif request[0] == "substitute":  # the grader's versions of exercise functions (no answer)
-            self.substitute(request[1], request[2])
+            self.substitute(*request[1:])
         elif request[0] == "forget":  # robots the grader no longer has
             for token in request[1]:
                 self.robots.pop(token, None)
@@ -402,6 +421,18 @@ class _Worker:
 
 #: a name the submission's module did not define before a substitution
 _ABSENT = object()
+
+
+def _refuser(message: str):
+    """A stand-in that raises ``SubmissionError(message)``, marked as the grader's refusal."""
+    from labkit.submission import SubmissionError
+
+    def refused(*args, **kwargs):
+        error = SubmissionError(message)
+        error._labkit_refused = True
+        raise error
+
+    return refused
 
 
 def _slots(args: tuple, kwargs: dict):
@@ -478,7 +509,13 @@ class _GraderModules:
 
 def main(config: dict) -> None:
     """Serve the grader (see the module docstring); returns when the grader closes the pipe."""
+    global _stack_file
     _die_with_parent(config.get("parent"))
+    import faulthandler
+    import signal
+
+    _stack_file = open(STACK_FILE, "w")  # noqa: SIM115 - open for the worker's lifetime
+    faulthandler.register(signal.SIGUSR1, file=_stack_file, all_threads=False, chain=False)
     _limit_resources(config.get("memory"), config.get("file_size"))
     sys.dont_write_bytecode = False
     os.environ["LABKIT_SUBMISSION"] = config["submission"]

@@ -31,7 +31,7 @@ from labkit.cito import (
     rotation,
     walk,
 )
-from labkit.grading.checks import fmt, prerequisite, returned_array
+from labkit.grading.checks import fmt, graded_with, prerequisite, returned_array
 
 # Time limits are about 10x what the reference needs in the student worker on 2 shared cores,
 # at least 10 s.
@@ -220,28 +220,34 @@ def _grader_step(model, x, u, dt):
     return new
 
 
+def _graded_step(cito):
+    """srb_step graded with the grader's srb_dynamics where the submission's fails its check:
+    a wrong dynamics costs its own tests, not the integrator's."""
+    checks = {"srb_dynamics": lambda cito: _check_dynamics(cito, 0, count=1)}
+    return graded_with(cito, checks, srb_dynamics=_grader_rates)
+
+
 def _check_step(cito, seed: int, dt: float) -> None:
-    with prerequisite("srb_dynamics", "test_srb_dynamics"):
-        _check_dynamics(cito, 0, count=1)
-    model = _model()
-    x, u = _random_state(np.random.default_rng(seed), model)
-    got = returned_array(cito.srb_step(model, x, u, dt), "srb_step", (36,))
-    want = _grader_step(model, x, u, dt)
-    if np.allclose(got, want, rtol=1e-9, atol=1e-12):
-        return
-    rates = _grader_rates(model, x, u)
-    explicit = x + dt * rates
-    hint = (
-        "that is explicit Euler (positions from the old velocities); semi-implicit Euler moves "
-        "the positions with the new velocities"
-        if np.allclose(got, explicit, rtol=1e-9, atol=1e-12)
-        else "v⁺ = v + dt v̇ first, then c⁺ = c + dt ċ⁺, θ⁺ = θ + dt T(θ) ω⁺, r⁺ = r + dt ṙ⁺"
-    )
-    worst = int(np.argmax(np.abs(got - want)))
-    raise AssertionError(
-        f"srb_step (dt = {dt}): entry {worst} of the next state is {got[worst]:.6g}, expected "
-        f"{want[worst]:.6g}: {hint}"
-    )
+    with _graded_step(cito):
+        model = _model()
+        x, u = _random_state(np.random.default_rng(seed), model)
+        got = returned_array(cito.srb_step(model, x, u, dt), "srb_step", (36,))
+        want = _grader_step(model, x, u, dt)
+        if np.allclose(got, want, rtol=1e-9, atol=1e-12):
+            return
+        rates = _grader_rates(model, x, u)
+        explicit = x + dt * rates
+        hint = (
+            "that is explicit Euler (positions from the old velocities); semi-implicit Euler moves "
+            "the positions with the new velocities"
+            if np.allclose(got, explicit, rtol=1e-9, atol=1e-12)
+            else "v⁺ = v + dt v̇ first, then c⁺ = c + dt ċ⁺, θ⁺ = θ + dt T(θ) ω⁺, r⁺ = r + dt ṙ⁺"
+        )
+        worst = int(np.argmax(np.abs(got - want)))
+        raise AssertionError(
+            f"srb_step (dt = {dt}): entry {worst} of the next state is {got[worst]:.6g}, expected "
+            f"{want[worst]:.6g}: {hint}"
+        )
 
 
 @pytest.mark.points(2)
