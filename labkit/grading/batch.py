@@ -15,25 +15,39 @@ name (``Warmup (1).py``) is noted in the gradebook's ``error`` column and the
 student's ``results.json``; a submission with nothing to grade gets the reason
 there, and a ``results.json`` of zeros saying it. No path of this machine is
 written (:func:`~labkit.grading.feedback.scrub_paths`).
+
+The gradebook's columns (topic subtotals, the late ones) are :mod:`labkit.grading.gradebook`'s;
+``only`` and ``select`` grade some students on some tests (a regrade, see
+:mod:`labkit.grading.regrade`); the progress bar ticks per test (:mod:`labkit.grading.progress`).
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
+import inspect
 import json
 import os
 import statistics
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
+from labkit.grading import gradebook
 from labkit.grading.archive import SubmissionArchiveError, open_submission
+from labkit.grading.lateness import Lateness
 from labkit.grading.paths import scrub_paths
-from labkit.grading.runner import CollectedTest, GradeReport, collect, grade, graded_topics
+from labkit.grading.progress import Progress
+from labkit.grading.runner import (
+    CollectedTest,
+    GradeReport,
+    collect,
+    grade,
+    graded_topics,
+    select_tests,
+)
 from labkit.submission import ROOT
 
 __all__ = [
@@ -42,6 +56,7 @@ __all__ = [
     "grade_all",
     "students",
     "summary",
+    "ungraded_results",
     "write_gradebook",
 ]
 _COUNTS = {2: "two", 3: "three", 4: "four"}
@@ -112,22 +127,24 @@ def duplicates(entries: list[tuple[str, Path]]) -> dict[Path, str]:
     return clashes
 
 
-class _Progress:
-    def __init__(self, total: int, stream: TextIO | None):
-        self.total, self.done, self.stream = total, 0, stream
+def _accepts(function: Callable, name: str) -> bool:
+    """Whether ``function`` takes the keyword ``name`` (a grader of a test's own may not)."""
+    try:
+        parameters = inspect.signature(function).parameters
+    except (TypeError, ValueError):
+        return False
+    return name in parameters or any(p.kind is p.VAR_KEYWORD for p in parameters.values())
 
-    def step(self, student: str) -> None:
-        self.done += 1
-        if self.stream is None:
-            return
-        width = 30
-        filled = round(width * self.done / max(self.total, 1))
-        self.stream.write(
-            f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} {student[:30]:<30}"
-        )
-        if self.done == self.total:
-            self.stream.write("\n")
-        self.stream.flush()
+
+def _chosen(entries: list[tuple[str, Path]], only: Collection[str]) -> set[int]:
+    """The indices of the entries of the students ``only`` names; an unknown id is an error
+    that lists the ids there are."""
+    ids = {student for student, _ in entries}
+    unknown = sorted(set(only) - ids)
+    if unknown:
+        known = ", ".join(sorted(ids)) or "none"
+        raise ValueError(f"no submission for {', '.join(unknown)}; the students are: {known}")
+    return {index for index, (student, _) in enumerate(entries) if student in only}
 
 
 def grade_all(
@@ -141,20 +158,28 @@ def grade_all(
     root: str | os.PathLike = ROOT,
     progress: TextIO | None = sys.stderr,
     grader: Callable[..., GradeReport] = grade,
+    only: Collection[str] | None = None,
+    select: Collection[str] | None = None,
 ) -> tuple[list[CollectedTest], list[StudentGrade]]:
     """Grade every submission in ``folder``; the tests and the grades (sorted by student).
 
     With ``results_dir``, each student's Gradescope ``results.json`` is written
     to ``results_dir/<student>/results.json`` (for a submission that could not be
     graded: zero points on every test, with the reason). Entries that share an id
-    (:func:`duplicates`) are not graded.
+    (:func:`duplicates`) are not graded. ``only`` grades just those student ids (an
+    unknown one is an error that lists them), ``select`` just the tests it picks
+    (:func:`~labkit.grading.runner.select_tests`; the reports hold those only). The bar on
+    ``progress`` (a terminal) moves per finished test.
     """
     root = Path(root).resolve()
     topics = list(topics or graded_topics(root))
     tests = collect(topics, root, time_scale or 1.0)
     entries = students(folder)
+    chosen = _chosen(entries, only) if only is not None else set(range(len(entries)))
     clashes = duplicates(entries)
-    bar = _Progress(len(entries), progress)
+    each = len(select_tests(tests, select)) if select is not None else len(tests)
+    bar = Progress(len(chosen), each, progress)
+    extra = {} if select is None else {"select": list(select)}
 
     def write(student: str, results: dict) -> None:
         if results_dir is not None:
@@ -162,7 +187,10 @@ def grade_all(
             out.parent.mkdir(parents=True, exist_ok=True)
             out.write_text(json.dumps(results, indent=2) + "\n")
 
-    def one(student: str, path: Path) -> StudentGrade:
+    def one(index: int, student: str, path: Path) -> StudentGrade:
+        ticks = {}
+        if _accepts(grader, "on_result"):
+            ticks["on_result"] = lambda result: bar.test_done(index, student)
         try:
             with open_submission(path, topics) as submission:
                 notes = submission.notes
@@ -173,10 +201,12 @@ def grade_all(
                     root=root,
                     memory_limit_mb=memory_limit_mb,
                     processes=max(1, (os.cpu_count() or 1) // max(1, jobs)),
+                    **extra,
+                    **ticks,
                 )
         except (SubmissionArchiveError, ValueError, OSError) as error:
             message = scrub_paths(str(error))
-            write(student, _ungraded(tests, message))
+            write(student, ungraded_results(tests, message))
             return StudentGrade(student, None, message)
         # a grader of its own may not carry them
         report = dataclasses.replace(report, notes=tuple(dict.fromkeys((*report.notes, *notes))))
@@ -185,24 +215,24 @@ def grade_all(
 
     grades: dict[int, StudentGrade] = {}  # by entry: two entries of one id never overwrite
     for index, (student, path) in enumerate(entries):
-        if path in clashes:  # written once here, not by two threads at once
-            write(student, _ungraded(tests, clashes[path]))
+        if index in chosen and path in clashes:  # written once here, not by two threads at once
+            write(student, ungraded_results(tests, clashes[path]))
             grades[index] = StudentGrade(student, None, clashes[path])
-            bar.step(student)
+            bar.submission_done(index, student)
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         futures = {
-            pool.submit(one, student, path): index
+            pool.submit(one, index, student, path): index
             for index, (student, path) in enumerate(entries)
-            if index not in grades
+            if index in chosen and index not in grades
         }
         for future in as_completed(futures):
             index = futures[future]
             grades[index] = future.result()
-            bar.step(entries[index][0])
-    return tests, [grades[index] for index in range(len(entries))]
+            bar.submission_done(index, entries[index][0])
+    return tests, [grades[index] for index in sorted(grades)]
 
 
-def _ungraded(tests: list[CollectedTest], message: str) -> dict:
+def ungraded_results(tests: list[CollectedTest], message: str) -> dict:
     """Gradescope's ``results.json`` of a submission that was not graded: 0 on every test."""
     return {
         "score": 0.0,
@@ -222,27 +252,31 @@ def _ungraded(tests: list[CollectedTest], message: str) -> dict:
 
 
 def write_gradebook(
-    path: str | os.PathLike, tests: list[CollectedTest], grades: list[StudentGrade]
+    path: str | os.PathLike,
+    tests: list[CollectedTest],
+    grades: list[StudentGrade],
+    lateness: Mapping[str, Lateness] | None = None,
 ) -> Path:
-    """The CSV gradebook: ``student, total, max_score, error`` and one column per test
-    (``error`` also holds the notes on a file graded under another name)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    maximum = sum(t.points for t in tests)
-    with path.open("w", newline="") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(["student", "total", "max_score", "error", *(t.title for t in tests)])
-        for entry in grades:
-            writer.writerow(
-                [
-                    entry.student,
-                    f"{entry.total:g}",
-                    f"{maximum:g}",
-                    entry.remarks,
-                    *(f"{entry.score_of(t):g}" for t in tests),
-                ]
-            )
-    return path
+    """The CSV gradebook: ``student, total, max_score, error``, a subtotal per topic (more
+    than one topic), the late columns (with ``lateness``) and one column per test; see
+    :mod:`labkit.grading.gradebook` (``error`` also holds the notes on a misnamed file)."""
+    return gradebook.build(tests, grades, lateness).write(path)
+
+
+def topic_means(tests: list[CollectedTest], grades: list[StudentGrade]) -> list[str]:
+    """The summary's mean points per topic (of the submissions, graded or not)."""
+    topics = list(dict.fromkeys(t.topic for t in tests))
+    if not grades or not topics:
+        return []
+    width = max(map(len, topics))
+    lines = ["per topic (mean points):"]
+    for topic in topics:
+        own = [t for t in tests if t.topic == topic]
+        maximum = sum(t.points for t in own)
+        mean = statistics.fmean(sum(g.score_of(t) for t in own) for g in grades)
+        share = f" ({100 * mean / maximum:.0f} %)" if maximum else ""
+        lines.append(f"  {topic:<{width}}  {mean:6.2f} / {maximum:g}{share}")
+    return lines
 
 
 def _bar(fraction: float, width: int = 20) -> str:
@@ -266,6 +300,7 @@ def summary(tests: list[CollectedTest], grades: list[StudentGrade], bins: int = 
     lines += [
         f"total: mean {statistics.fmean(totals):.2f}, median {statistics.median(totals):g}, "
         f"min {min(totals):g}, max {max(totals):g} (of {maximum:g})",
+        *topic_means(tests, grades),
         "histogram of totals:",
     ]
     counts = [0] * bins

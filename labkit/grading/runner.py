@@ -31,7 +31,7 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 
 from labkit.grading.archive import nothing_to_grade
@@ -50,6 +50,7 @@ __all__ = [
     "default_processes",
     "grade",
     "graded_topics",
+    "select_tests",
     "submission_topics",
 ]
 
@@ -200,14 +201,41 @@ def _submission_value(submission: str | os.PathLike | None) -> str:
     return str(folder)
 
 
-class _Attempt:
-    """One pytest run over the tests that remain; feeds ``results`` from the stream."""
+def select_tests(tests: Sequence[CollectedTest], names: Collection[str]) -> list[CollectedTest]:
+    """The tests that ``names`` pick, in collection order: by name, by name without the
+    parameters (``test_steer`` picks ``test_steer[2d]``), by node id or by title. A name that
+    picks nothing is an error listing the names there are (a typo must not regrade nothing)."""
 
-    def __init__(self, by_id: dict[str, CollectedTest], results: dict[str, TestResult]):
-        self.by_id, self.results = by_id, results
+    def keys(test: CollectedTest) -> set[str]:
+        return {test.name, test.name.partition("[")[0], test.nodeid, test.title}
+
+    picked = [t for t in tests if set(names) & keys(t)]
+    unknown = sorted(set(names).difference(*map(keys, picked)))
+    if unknown:
+        valid = ", ".join(dict.fromkeys(t.name.partition("[")[0] for t in tests)) or "none"
+        raise ValueError(f"no graded test named {', '.join(unknown)}; the tests are: {valid}")
+    return picked
+
+
+class _Attempt:
+    """One pytest run over the tests that remain; feeds ``results`` from the stream (and
+    ``on_result``, once per test, as each one is recorded: the progress bar's tick)."""
+
+    def __init__(
+        self,
+        by_id: dict[str, CollectedTest],
+        results: dict[str, TestResult],
+        on_result: Callable[[TestResult], None] | None = None,
+    ):
+        self.by_id, self.results, self.on_result = by_id, results, on_result
         self.running: str | None = None
         self.since = time.monotonic()
         self.killed_for: str | None = None
+
+    def record(self, result: TestResult) -> None:
+        self.results[result.test.nodeid] = result
+        if self.on_result is not None:
+            self.on_result(result)
 
     def handle(self, events: list[dict]) -> None:
         for event in events:
@@ -217,11 +245,13 @@ class _Attempt:
             if event["event"] == "start":
                 self.running, self.since = nodeid, time.monotonic()
             elif event["event"] == "result":
-                self.results[nodeid] = TestResult(
-                    self.by_id[nodeid],
-                    passed=event.get("outcome") == "passed",
-                    feedback=truncate(str(event.get("feedback") or "")),
-                    duration=float(event.get("duration") or 0.0),
+                self.record(
+                    TestResult(
+                        self.by_id[nodeid],
+                        passed=event.get("outcome") == "passed",
+                        feedback=truncate(str(event.get("feedback") or "")),
+                        duration=float(event.get("duration") or 0.0),
+                    )
                 )
                 self.running, self.since = None, time.monotonic()
 
@@ -245,9 +275,7 @@ class _Attempt:
             feedback = time_limit_message(test.time_limit)
         else:
             feedback = f"the Python process died while running this test: {describe_exit(code)}"
-        self.results[self.running] = TestResult(
-            test, False, feedback, time.monotonic() - self.since
-        )
+        self.record(TestResult(test, False, feedback, time.monotonic() - self.since))
 
 
 def _run(
@@ -257,6 +285,7 @@ def _run(
     scale: float,
     isolate: bool | None = None,
     memory_limit_mb: float | None = None,
+    on_result: Callable[[TestResult], None] | None = None,
 ) -> tuple[dict[str, TestResult], str]:
     by_id = {t.nodeid: t for t in tests}
     results: dict[str, TestResult] = {}
@@ -284,7 +313,7 @@ def _run(
             )
         finally:
             stream.started()
-        attempt, before = _Attempt(by_id, results), len(results)
+        attempt, before = _Attempt(by_id, results, on_result), len(results)
         while process.proc.poll() is None:
             attempt.handle(stream.take())
             if attempt.overdue():
@@ -298,7 +327,8 @@ def _run(
         if len(results) == before:  # no progress: give up on the rest rather than loop
             feedback = f"the grader could not run this test (pytest {describe_exit(code)})"
             for nodeid in remaining:
-                results.setdefault(nodeid, TestResult(by_id[nodeid], False, feedback, 0.0))
+                if nodeid not in results:
+                    attempt.record(TestResult(by_id[nodeid], False, feedback, 0.0))
     return results, "\n".join(logs)[-_LOG_TAIL:]
 
 
@@ -339,6 +369,8 @@ def grade(
     memory_limit_mb: float | None = None,
     isolate: bool | None = None,
     processes: int | None = None,
+    select: Collection[str] | None = None,
+    on_result: Callable[[TestResult], None] | None = None,
 ) -> GradeReport:
     """Grade ``submission`` on the graded tests of ``topics``.
 
@@ -359,6 +391,11 @@ def grade(
         processes: how many pytest processes (each with its own worker) share the tests
             (default :func:`default_processes`); every test is seeded by its name, so the
             split never changes a verdict.
+        select: run only the tests these names pick (:func:`select_tests`: a test's name,
+            its name without parameters, or its node id; the others are in ``not_run``):
+            regrading one test.
+        on_result: called with each :class:`TestResult` as soon as it is known (from the
+            grading threads, so it must be thread-safe): ``grade-all``'s progress bar.
     """
     started = time.monotonic()
     root = Path(root).resolve()
@@ -377,13 +414,18 @@ def grade(
             raise ValueError(nothing_to_grade(f"{Path(value).name}/", graded_topics(root), found))
     tests = collect(list(topics), root, time_scale)
     selected = [t for t in tests if visibility is None or t.visibility in visibility]
+    if select is not None:
+        picked = {t.nodeid for t in select_tests(tests, select)}
+        selected = [t for t in selected if t.nodeid in picked]
     groups = _groups(selected, processes or default_processes())
     outcomes: list[tuple[dict[str, TestResult], str]] = [({}, "")] * len(groups)
     errors: list[BaseException] = []
 
     def run_group(index: int) -> None:
         try:
-            outcomes[index] = _run(groups[index], value, root, time_scale, isolate, memory_limit_mb)
+            outcomes[index] = _run(
+                groups[index], value, root, time_scale, isolate, memory_limit_mb, on_result
+            )
         except BaseException as error:  # raised again below, in the caller's thread
             errors.append(error)
 
