@@ -259,6 +259,14 @@ def _release(args: argparse.Namespace) -> int:
     return 0
 
 
+def _html(args) -> int:
+    from labkit.viz.export import export_html
+
+    pages = export_html(args.notebooks, args.out)
+    print(f"wrote {len(pages)} page{'s' * (len(pages) != 1)} with MathJax to {args.out}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="labkit", description="labkit: check, grade and release the lab"
@@ -364,6 +372,13 @@ def _parser() -> argparse.ArgumentParser:
         "--topic", action="append", help="topic to grade (repeatable; default: all graded topics)"
     )
     autograder.set_defaults(run=_autograder)
+
+    html = commands.add_parser(
+        "html", help="write notebooks as HTML pages whose maths renders offline"
+    )
+    html.add_argument("notebooks", nargs="+", help="the .ipynb files")
+    html.add_argument("--out", default="html", help="the folder for the pages and MathJax")
+    html.set_defaults(run=_html)
 
     release = commands.add_parser(
         "release", help="regenerate exercises/ and write a student release"
