@@ -22,6 +22,9 @@ The robot is one rigid body (:class:`labkit.cito.SrbModel`) with four feet. Stat
 Time-stepping index: u(k) acts over [k·dt, (k + 1)·dt] and x(k + 1) = step(x(k), u(k)), so
 the force f_i(k) is paired with the gap φ_i and the tangential velocity v_i^T of the state
 x(k + 1) at the end of its interval; the functions below take that ``x_next``.
+
+No function changes the arrays it is given (graded: the grader compares every array argument
+with its own copy after the call); work on copies and return new arrays.
 """
 
 from __future__ import annotations
@@ -96,13 +99,15 @@ def friction_pyramid(u, mu: float):
 
         μ f_i^N − f_i^x,   μ f_i^N + f_i^x,   μ f_i^N − f_i^y,   μ f_i^N + f_i^y,
 
+    in this order or any other (the optimiser takes the rows as a set of constraints ≥ 0),
     ``f_i = u[3i : 3i + 3]`` = (f^x, f^y, f^N). The pyramid is the friction cone
     ‖f^T‖ ≤ μ f^N with its circle replaced by the square around it: linear rows, but at the
     square's corners ‖f^T‖ reaches √2 μ f^N (pass μ/√2 for the square inside the circle,
     where every force is one the ground can give). For numpy arrays and CasADi symbols
     alike.
 
-    Graded: the rows at the grader's forces; every plan the optimiser returns keeps inside.
+    Graded: the rows at the grader's forces, as a set (in any order); every plan the
+    optimiser returns keeps inside.
     """
     raise NotImplementedError("implement friction_pyramid in exercises/cito.py (hint: four rows per foot, μ times the normal force plus or minus each tangential force; labkit.cito.algebra.concat stacks them)")
 

@@ -14,6 +14,9 @@ observations (T + 1, n), actions (T, m), rewards (T,). You write:
 - ``normaliser_update``: running observation statistics, one batch at a time;
 - ``ars_step``: one update of Augmented Random Search (Mania, Guy and Recht 2018);
 - ``ars``: the whole ARS loop on an environment, through :class:`labkit.rl.ParallelRollouts`.
+
+No function changes the arrays it is given (graded: the grader compares every array argument
+with its own copy after the call); work on copies and return new arrays.
 """
 
 from __future__ import annotations

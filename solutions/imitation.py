@@ -23,6 +23,9 @@ ways:
   DAgger, which labels the learner's own states with the expert's actions.
 
 Arrays have one row per sample: positions (n, d), velocities (n, d).
+
+No function changes the arrays it is given (graded: the grader compares every array argument
+with its own copy after the call); work on copies and return new arrays.
 """
 
 from __future__ import annotations
@@ -159,22 +162,24 @@ def dmp_rollout(
     gain: float = 1000.0,
     beta: float = 2.0,
 ) -> np.ndarray:
-    """Integrate the DMP from ``dmp.start`` with explicit Euler steps of ``dt``: positions
+    """Integrate the DMP from ``dmp.start`` with Euler steps of ``dt``: positions
     (steps + 1, d), the first row the start. ``steps`` defaults to ``round(dmp.tau / dt)``.
 
-    Per step, with the phase ``s`` and the forcing term ``dmp.forcing(s)``::
+    Per step, with ``x``, ``v``, the phase ``s`` and the forcing term ``dmp.forcing(s)`` at the
+    step's start::
 
         v̇ = (K(g − x) − Dv − K(g − x₀)s + K f(s) + Σ_o p_o(x, v)) / τ,
         ẋ = v / τ,       ṡ = −α s / τ,
 
     update ``v`` first and then ``x`` with the new ``v`` (semi-implicit Euler, stable at the
-    stiff spring's step sizes), and ``s`` by its own Euler step. ``obstacles`` (m, d) are point
+    stiff spring's step sizes; explicit Euler, ``x`` with the old ``v``, is another scheme),
+    and ``s`` by its own Euler step. ``obstacles`` (m, d) are point
     obstacles, each adding ``obstacle_coupling(x, v, o, gain, beta)``. A new goal, start or
     duration is a new ``Dmp`` (``dmp.moved(goal=...)``).
 
-    Graded: equal to the grader's own integration (1e-6 of the shape's size), for the
-    demonstration's goal, a new goal, a new start and twice the duration; with obstacles, the
-    path keeps clear of them.
+    Graded: equal to the grader's own semi-implicit Euler steps (1e-6 of the shape's size),
+    for the demonstration's goal, a new goal, a new start and twice the duration; with
+    obstacles, the path keeps clear of them.
     """
     # BEGIN SOLUTION hint: keep x, v and s; each step computes v̇ from the formula, then v += v̇ dt, x += v/τ dt, s += −α s/τ dt
     if not dt > 0:

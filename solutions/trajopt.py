@@ -28,6 +28,9 @@ Trajectory *optimisation* writes the motion as the solution of a programme:
 
 Arrays of joint values have one column per joint: ``q0`` (dof,), coefficients
 (order + 1, dof) lowest power first, so ``q(t) = Σ_i a[i] t^i``.
+
+No function changes the arrays it is given (graded: the grader compares every array argument
+with its own copy after the call); work on copies and return new arrays.
 """
 
 from __future__ import annotations
@@ -266,7 +269,8 @@ def optimise_planar_path(problem: PlanarProblem, initial) -> np.ndarray:
 
     Graded: the constraints hold (1e-6) and the cost is within 1 % of the grader's own
     IPOPT solution from the same initial guess, for a guess on either side, with several
-    discs and with a step bound.
+    discs and with a step bound (one problem where the bound binds: its optimum without the
+    bound takes longer steps).
     """
     # BEGIN SOLUTION hint: opti.variable(N + 1, 2), opti.subject_to for each constraint, opti.set_initial, opti.solver("ipopt")
     guess = np.asarray(initial, dtype=float)
@@ -323,7 +327,8 @@ def scp(
     penalty it was accepted at, and ``qps``, the convex steps solved.
 
     Graded: from warm starts, the grader recomputes the merit of every accepted step at its
-    penalty (it must not rise) and re-checks the result.
+    penalty (it must not rise, and the penalties never fall) and re-checks the result; from a
+    small initial penalty the result is feasible only if μ grows.
     """
     # BEGIN SOLUTION hint: compare the actual merit decrease to the one the convex model predicted; a poor ratio means the linearisation is not trusted that far
     Q = np.array(initial, dtype=float)
@@ -500,7 +505,9 @@ def stomp(
 
     Graded: with fixed seeds the grader's objective of the iterates never increases and
     falls, the result is smooth and passes the grader's re-check, the same seed gives the
-    same iterates and another seed other ones (only ``rng`` may be used).
+    same iterates and another seed other ones (only ``rng`` may be used); each iterate is the
+    grader's own update (steps 2–4) from the rollouts your stomp evaluated (the grader's
+    ``costs`` records them).
     """
     # BEGIN SOLUTION hint: draw ε as (Cholesky factor of the scaled R⁻¹) @ rng.standard_normal; weights per knot across the rollouts; smooth the update with M before adding it
     knots = problem.check_positions(initial, "initial").copy()

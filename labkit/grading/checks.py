@@ -20,6 +20,7 @@ __all__ = [
     "graded_with",
     "prerequisite",
     "returned_array",
+    "untouched",
 ]
 
 
@@ -101,6 +102,45 @@ def prerequisite(function: str, test: str) -> Prerequisite:
 
 
 _ABSENT = object()
+
+
+def untouched(module, topic: str, name: str, *args, **kwargs):
+    """``module.<name>(*args, **kwargs)``, and the feedback "changed its argument … in place"
+    when the call wrote into an array it was given.
+
+    The grader keeps its own copy of every array it passes and computes its expectations from
+    its own data; what a call does to an array argument comes back from the student's process
+    (isolation applies it to the grader's array), so the copy shows it. Without this a
+    function that overwrites its input while returning the right values is told its values
+    are wrong (a reward_to_go that accumulates into its rewards: the grader would sum the
+    overwritten rewards), or keeps its points while the caller's data is gone. ``topic``
+    names the exercise file, whose signatures give the arguments' names.
+    """
+    from labkit.grading.interface import expected_interface
+
+    names = [parameter[0] for parameter in expected_interface(topic).get(name, [])]
+    kept = [
+        (slot, value, value.copy())
+        for slot, value in (*enumerate(args), *kwargs.items())
+        if isinstance(value, np.ndarray)
+    ]
+    result = getattr(module, name)(*args, **kwargs)
+    for slot, value, copy in kept:
+        if value.shape == copy.shape and np.array_equal(value, copy, equal_nan=True):
+            continue
+        label = names[slot] if isinstance(slot, int) and slot < len(names) else slot
+        moved = (
+            np.abs(np.asarray(value, dtype=float) - copy).max()
+            if value.shape == copy.shape
+            else np.inf
+        )
+        raise AssertionError(
+            f"{name} changed its argument {label} in place: after the call it differs from "
+            f"what the grader passed by up to {moved:.3g}. The caller still needs its data — "
+            "np.asarray of a float array and slicing give views of the caller's array, and +=, "
+            "-= or assigning into them writes there: work on a copy and return a new array"
+        )
+    return result
 
 
 @contextlib.contextmanager

@@ -8,6 +8,10 @@ student's function on symbols. For part 2 it has its own contact terms (vectoris
 on every plan labkit.cito.discover / refine return with the student's functions it recomputes
 each constraint (labkit.cito.check_plan) with its own integrator. A test that needs another
 exercise checks that one first.
+
+The grader keeps a copy of every array it passes and compares the argument with it after
+the call (``_untouched``): a function that writes into its input is told "changed its
+argument … in place", and the expectations come from the grader's own data.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from labkit.cito import (
     rotation,
     walk,
 )
-from labkit.grading.checks import fmt, graded_with, prerequisite, returned_array
+from labkit.grading.checks import fmt, graded_with, prerequisite, returned_array, untouched
 
 # Time limits are about 10x what the reference needs in the student worker on 2 shared cores,
 # at least 10 s.
@@ -41,6 +45,26 @@ from labkit.grading.checks import fmt, graded_with, prerequisite, returned_array
 def cito():
     """The implementation being graded (``LABKIT_SUBMISSION``)."""
     return labkit.exercise("cito")
+
+
+def _untouched(module, name: str, *args, **kwargs):
+    """``module.<name>(*args, **kwargs)``, failing when it writes into an array argument."""
+    return untouched(module, "cito", name, *args, **kwargs)
+
+
+def _symbol_trouble(name: str, error: Exception, otherwise: str) -> str:
+    """The feedback for ``name`` raising ``error`` on CasADi symbols: a Python comparison
+    (built-in max or min, an if) is named as such, anything else gets ``otherwise``."""
+    text = str(error).strip().rstrip(".")
+    if "truth value" in text:
+        return (
+            f"{name} on CasADi symbols raised {type(error).__name__}: {text}. A comparison in "
+            "Python — the built-in max or min, or an if on a value — needs to know whether a "
+            "symbol is larger than a number, and a symbol has no value yet: keep the term "
+            "free of comparisons (the optimiser's own bounds keep the forces and gaps where "
+            "they belong), or compare inside the expression with casadi.fmax / casadi.fmin"
+        )
+    return f"{name} on CasADi symbols raised {type(error).__name__}: {text}. {otherwise}"
 
 
 @functools.cache
@@ -130,8 +154,10 @@ def _check_dynamics(cito, seed: int, count: int = 4) -> None:
     rng = np.random.default_rng(seed)
     for k in range(count):
         x, u = _random_state(rng, model)
-        got = returned_array(cito.srb_dynamics(model, x, u), "srb_dynamics", (36,))
         want = _grader_rates(model, x, u)
+        got = returned_array(
+            _untouched(cito, "srb_dynamics", model, x.copy(), u.copy()), "srb_dynamics", (36,)
+        )
         if not np.allclose(got, want, rtol=1e-7, atol=1e-9):
             raise AssertionError(
                 f"srb_dynamics at the grader's state {k} (seed {seed}): "
@@ -167,7 +193,9 @@ def test_srb_dynamics_matches_mujocos_free_body(cito):
     forces, feet = u[:12].reshape(4, 3), x[12:24].reshape(4, 3)
     # one RK4 step of 1 µs: the difference quotient is MuJoCo's acceleration to ~1e-5 relative
     engine = free_body_acceleration(model, state, forces, feet)
-    got = returned_array(cito.srb_dynamics(model, x, u), "srb_dynamics", (36,))
+    got = returned_array(
+        _untouched(cito, "srb_dynamics", model, x.copy(), u.copy()), "srb_dynamics", (36,)
+    )
     for name, block in (("c̈", slice(6, 9)), ("ω̇", slice(9, 12))):
         assert np.allclose(got[block], engine[block], rtol=1e-3, atol=1e-3), (
             f"srb_dynamics: MuJoCo's free body with the same mass and inertia, pushed by the "
@@ -192,9 +220,12 @@ def _check_dynamics_on_symbols(cito) -> None:
         expression = cito.srb_dynamics(model, xs, us)
     except Exception as error:  # noqa: BLE001 (any failure on symbols is the feedback)
         raise AssertionError(
-            f"srb_dynamics on CasADi symbols raised {type(error).__name__}: {error}. Build it "
-            "from slices of x and u and labkit.cito.algebra (cross, solve, dot, concat): "
-            "np.cross, np.linalg.solve and np.concatenate do not take symbols"
+            _symbol_trouble(
+                "srb_dynamics",
+                error,
+                "Build it from slices of x and u and labkit.cito.algebra (cross, solve, dot, "
+                "concat): np.cross, np.linalg.solve and np.concatenate do not take symbols",
+            )
         ) from None
     assert isinstance(expression, casadi.SX) and expression.shape == (36, 1), (
         f"srb_dynamics on CasADi symbols must give a (36, 1) SX expression, got "
@@ -231,7 +262,9 @@ def _check_step(cito, seed: int, dt: float) -> None:
     with _graded_step(cito):
         model = _model()
         x, u = _random_state(np.random.default_rng(seed), model)
-        got = returned_array(cito.srb_step(model, x, u, dt), "srb_step", (36,))
+        got = returned_array(
+            _untouched(cito, "srb_step", model, x.copy(), u.copy(), dt), "srb_step", (36,)
+        )
         want = _grader_step(model, x, u, dt)
         if np.allclose(got, want, rtol=1e-9, atol=1e-12):
             return
@@ -336,7 +369,11 @@ def _check_invariant(cito, seed: int, count: int = 4) -> None:
     rng = np.random.default_rng(seed)
     for k in range(count):
         x, u, gaps = _random_knot(rng)
-        got = returned_array(cito.contact_invariant_cost(x, u, gaps), "contact_invariant_cost", ())
+        got = returned_array(
+            _untouched(cito, "contact_invariant_cost", x.copy(), u.copy(), gaps.copy()),
+            "contact_invariant_cost",
+            (),
+        )
         want = _grader_invariant(x, u, gaps)
         if not np.isclose(float(got), want, rtol=1e-7, atol=1e-9):
             raise AssertionError(
@@ -354,9 +391,12 @@ def _on_symbols(function, name: str, arguments: dict, extra=()):
         expression = function(*symbols, *extra)
     except Exception as error:  # noqa: BLE001 (any failure on symbols is the feedback)
         raise AssertionError(
-            f"{name} on CasADi symbols raised {type(error).__name__}: {error}. Build it from "
-            "slices, arithmetic and labkit.cito.algebra.concat: numpy's functions do not take "
-            "symbols"
+            _symbol_trouble(
+                name,
+                error,
+                "Build it from slices, arithmetic and labkit.cito.algebra.concat: numpy's "
+                "functions do not take symbols",
+            )
         ) from None
     if isinstance(expression, (int, float)):
         expression = casadi.SX(expression)
@@ -406,38 +446,55 @@ def _grader_pyramid(u, mu: float) -> np.ndarray:
     return rows.reshape(4, 4).ravel()
 
 
+def _same_rows(got, want) -> bool:
+    """Whether ``got`` holds the rows of ``want`` in some order: the optimiser takes the rows
+    as a set of constraints ≥ 0, so their order is the student's choice."""
+    got, want = np.asarray(got, dtype=float).ravel(), np.asarray(want, dtype=float).ravel()
+    return got.shape == want.shape and np.allclose(
+        np.sort(got), np.sort(want), rtol=1e-7, atol=1e-9
+    )
+
+
 def _pyramid_hint(u, mu, got, want) -> str:
     forces = np.asarray(u)[0:12].reshape(4, 3)
     flipped = np.empty((4, 2, 2))
     flipped[:, :, 0] = forces[:, 2:3] - mu * forces[:, 0:2]
     flipped[:, :, 1] = forces[:, 2:3] + mu * forces[:, 0:2]
-    if np.allclose(got, flipped.ravel(), rtol=1e-7, atol=1e-9):
+    if _same_rows(got, flipped):
         return (
             ": μ multiplies the tangential force there; the pyramid is |f^T| ≤ μ f^N, μ on the "
             "normal force's side"
         )
-    if np.allclose(got, -want, rtol=1e-7, atol=1e-9):
+    if _same_rows(got, -want):
         return ": the rows have the wrong sign; they must be ≥ 0 where the force is inside"
-    if np.allclose(np.sort(got), np.sort(want), rtol=1e-7, atol=1e-9):
-        return ": the rows are right but in another order than the docstring's"
-    index = int(np.argmax(~np.isclose(got, want, rtol=1e-7, atol=1e-9)))
+    missing = [
+        index
+        for index in range(len(want))
+        if not np.any(np.isclose(got, want[index], rtol=1e-7, atol=1e-9))
+    ]
+    index = missing[0] if missing else 0
     return (
-        f": the first wrong row is {index}, foot {index // 4}'s {_PYRAMID_ROWS[index % 4]} = "
-        f"{want[index]:.6g}, yours {got[index]:.6g}"
+        f": the grader's row foot {index // 4}'s {_PYRAMID_ROWS[index % 4]} = "
+        f"{want[index]:.6g} is not among yours (in any order)"
     )
 
 
 def _check_pyramid(cito, seed: int, mu: float = 0.6) -> None:
     x, u, _ = _random_knot(np.random.default_rng(seed))
-    got = returned_array(cito.friction_pyramid(u, mu), "friction_pyramid", (16,))
     want = _grader_pyramid(u, mu)
-    if not np.allclose(got, want, rtol=1e-7, atol=1e-9):
+    got = returned_array(
+        _untouched(cito, "friction_pyramid", u.copy(), mu), "friction_pyramid", (16,)
+    )
+    # the rows in any order (a reordered pyramid is the same set of constraints; measured,
+    # a pyramid with each foot's rows reversed and the feet in reverse order gets full marks)
+    if not _same_rows(got, want):
         raise AssertionError(
             f"friction_pyramid(u, μ = {mu}) at the grader's forces (seed {seed}) is "
-            f"{fmt(got, 3)}, the grader's {fmt(want, 3)}" + _pyramid_hint(u, mu, got, want)
+            f"{fmt(got, 3)}, the grader's rows (in any order) {fmt(want, 3)}"
+            + _pyramid_hint(u, mu, got, want)
         )
     symbolic = _on_symbols(lambda us: cito.friction_pyramid(us, mu), "friction_pyramid", {"u": u})
-    assert np.allclose(symbolic, want, rtol=1e-7, atol=1e-9), (
+    assert _same_rows(symbolic, want), (
         "friction_pyramid: on CasADi symbols the rows evaluate to other numbers than on numbers"
     )
 
@@ -483,7 +540,11 @@ def _check_complementarity(cito, seed: int) -> None:
     x, u, gaps = _random_knot(rng)
     x[24:36] = rng.normal(scale=1.0, size=12)
     z = np.array([0.0, 1.0, 0.3, 0.8])
-    got = returned_array(cito.complementarity(x, u, z, gaps, _BIG_M), "complementarity", (24,))
+    got = returned_array(
+        _untouched(cito, "complementarity", x.copy(), u.copy(), z.copy(), gaps.copy(), _BIG_M),
+        "complementarity",
+        (24,),
+    )
     want = _grader_complementarity(x, u, z, gaps, _BIG_M)
     if not np.allclose(got, want, rtol=1e-7, atol=1e-9):
         if np.allclose(got, _grader_complementarity(x, u, 1 - z, gaps, _BIG_M), rtol=1e-7):
@@ -544,6 +605,7 @@ def _prerequisites(cito, refinement: bool = False) -> None:
     # refinement starts from the student's discovery, so it needs the contact-invariant cost
     with prerequisite("contact_invariant_cost", "test_contact_invariant_cost"):
         _check_invariant(cito, 10, count=1)
+    with prerequisite("contact_invariant_cost", "test_contact_invariant_cost_on_casadi_symbols"):
         _check_invariant_on_symbols(cito)
     if refinement:
         with prerequisite("complementarity", "test_complementarity"):

@@ -6,6 +6,10 @@ the library's RK4 for fields), computes Gaussian densities with scipy, different
 coupling potential by finite differences, and draws its own random starts. A test that needs
 another exercise (the obstacle test needs ``dmp_rollout``) checks that one first, so a wrong
 helper is named as the cause.
+
+The grader keeps a copy of every array it passes and compares the argument with it after
+the call (``_untouched``): a function that writes into its input is told "changed its
+argument … in place", and the expectations come from the grader's own data.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from scipy.special import logsumexp, softmax
 from scipy.stats import multivariate_normal
 
 import labkit
-from labkit.grading.checks import fmt, graded_with, prerequisite, returned_array
+from labkit.grading.checks import fmt, graded_with, prerequisite, returned_array, untouched
 from labkit.imitation import (
     Dmp,
     Ellipse,
@@ -45,6 +49,11 @@ from labkit.imitation.reaching import ReachingTask, evaluate, expert_dataset
 def imitation():
     """The implementation being graded (``LABKIT_SUBMISSION``)."""
     return labkit.exercise("imitation")
+
+
+def _untouched(module, name: str, *args, **kwargs):
+    """``module.<name>(*args, **kwargs)``, failing when it writes into an array argument."""
+    return untouched(module, "imitation", name, *args, **kwargs)
 
 
 # ------------------------------------------------------------ the grader's own DMP
@@ -102,7 +111,7 @@ _REPRODUCTION = 0.03
 
 def _check_fit(imitation, name: str) -> None:
     t, x, dt = _demo(name)
-    dmp = _returned_dmp(imitation.dmp_fit(t, x), "dmp_fit")
+    dmp = _returned_dmp(_untouched(imitation, "dmp_fit", t.copy(), x.copy()), "dmp_fit")
     assert dmp.weights.shape == (30, 2), (
         f"dmp_fit on {name}: the default primitive has 30 basis functions and 2 dimensions, "
         f"so weights of shape (30, 2); got {dmp.weights.shape}"
@@ -145,25 +154,64 @@ def test_dmp_fit_other_shapes(imitation):
         _check_fit(imitation, name)
 
 
+def _grader_euler(
+    dmp: Dmp, dt: float, steps: int, explicit: bool = False, start_moves: bool = False
+) -> np.ndarray:
+    """The grader's own Euler steps of the transformation system: every rate from the values
+    at the start of the step, then v, then x with the new v (semi-implicit Euler, as the
+    docstring asks). Two slips the feedback names: ``explicit``, x moved with the old v, and
+    ``start_moves``, x₀ in K(g − x₀)s moving with x (x stepped in place in dmp.start)."""
+    spring, tau = dmp.stiffness, dmp.tau
+    position, velocity, phase = np.array(dmp.start, dtype=float), np.zeros(dmp.dim), 1.0
+    path = np.empty((steps + 1, dmp.dim))
+    path[0] = position
+    for i in range(1, steps + 1):
+        travel = dmp.goal - (position if start_moves else dmp.start)
+        push = spring * (dmp.goal - position + dmp.forcing(phase)[0] - travel * phase)
+        faster = velocity + dt * (push - dmp.damping * velocity) / tau
+        position = position + dt / tau * (velocity if explicit else faster)
+        velocity, phase = faster, phase * (1.0 - dt * dmp.alpha / tau)
+        path[i] = position
+    return path
+
+
 def _check_rollout(imitation, dmp: Dmp, dt: float, steps: int, label: str) -> np.ndarray:
-    got = imitation.dmp_rollout(dmp, dt, steps)
+    want = _grader_euler(dmp, dt, steps)
+    # the student gets a copy of the primitive (Dmp copies its arrays): one that steps x in
+    # place in dmp.start must not change the grader's
+    got = _untouched(imitation, "dmp_rollout", dmp.moved(), dt, steps)
     got = returned_array(got, "dmp_rollout", (steps + 1, dmp.dim))
-    want = _ode_rollout(dmp, dt, steps)
     error = np.linalg.norm(got - want, axis=1)
     worst = int(np.argmax(error))
     scale = float(np.ptp(want, axis=0).max())
-    hint = (
-        "row 0 must be the start"
-        if worst == 0
-        else "each step: v̇ from the transformation system, then v and x (both rates divided "
-        "by τ), then s"
-    )
-    # Euler steps of the demonstration's 2.5–5 ms stay within 0.2 % of the shape's size of the
-    # exact motion (measured: semi-implicit and explicit Euler alike); forgetting τ, a sign or
-    # the phase term puts the motion 10–40 % off.
-    assert error[worst] <= 0.01 * scale, (
-        f"dmp_rollout ({label}): step {worst} is {fmt(got[worst])}, the exact motion is at "
-        f"{fmt(want[worst])} ({error[worst]:.3g} mm apart): {hint}"
+    if worst == 0:
+        hint = "row 0 must be the start"
+    elif np.abs(got - _grader_euler(dmp, dt, steps, explicit=True)).max() <= 1e-6 * scale:
+        hint = (
+            "that is explicit Euler, x moved with the velocity of the step's start; the "
+            "docstring's scheme is semi-implicit Euler: update v first, then move x with the "
+            "new v (stable at the stiff spring's step sizes)"
+        )
+    elif np.abs(got - _grader_euler(dmp, dt, steps, start_moves=True)).max() <= 1e-6 * scale:
+        hint = (
+            "the start x₀ in K(g − x₀)s moves with x — x is stepped in place in the "
+            "primitive's own start array, so dmp.start changes as the motion runs: keep the "
+            "position in an array of its own"
+        )
+    else:
+        hint = (
+            "each step: v̇ from the transformation system at the step's start, then v and x "
+            "(both rates divided by τ; x with the new v), then s"
+        )
+    # Graded at the docstring's promise, 1e-6 of the shape's size, against the grader's own
+    # semi-implicit Euler steps. Measured on the graded motions (Angle's 2.5 ms steps and
+    # Sine's 5.2 ms; the demonstration's goal, a new goal, a new start, twice τ, 200 steps):
+    # the reference matches them to 3.4e-14 of the size, explicit Euler is 1.4e-3–8.3e-3 of
+    # it away (both lie within 0.5 % of the exact motion, so the old 1 % bound passed both),
+    # and forgetting τ, a sign or the phase term puts the motion 10–40 % off.
+    assert error[worst] <= 1e-6 * scale, (
+        f"dmp_rollout ({label}): step {worst} is {fmt(got[worst])}, the grader's Euler steps "
+        f"are at {fmt(want[worst])} ({error[worst]:.3g} mm apart): {hint}"
     )
     return got
 
@@ -212,7 +260,7 @@ def test_obstacle_coupling_is_minus_the_gradient(imitation):
         x = o + rng.uniform(-10, 10, 2)
         v = rng.uniform(-50, 50, 2)
         gain, beta = (1000.0, 2.0) if checked % 2 == 0 else (300.0, 3.0)
-        got = imitation.obstacle_coupling(x, v, o, gain, beta)
+        got = _untouched(imitation, "obstacle_coupling", x.copy(), v.copy(), o.copy(), gain, beta)
         got = returned_array(got, "obstacle_coupling", (2,))
         moving_towards = v @ (x - o) < 0
         if not moving_towards:
@@ -253,7 +301,9 @@ def test_dmp_keeps_clear_of_an_obstacle(imitation):
         _check_rollout(imitation, dmp, dt, 200, "the first 200 steps")
     obstacle = x[len(x) // 2] + np.array([0.5, 0.5])
     steps = 3 * (len(t) - 1)  # 3τ: the forcing term has faded
-    path = imitation.dmp_rollout(dmp, dt, steps, np.array([obstacle]), 1000.0, 2.0)
+    path = _untouched(
+        imitation, "dmp_rollout", dmp.moved(), dt, steps, np.array([obstacle]), 1000.0, 2.0
+    )
     path = returned_array(path, "dmp_rollout with obstacles", (steps + 1, 2))
     distance = np.linalg.norm(path - obstacle, axis=1)
     # Measured: without the coupling the motion passes 0.71 mm from the point; with it
@@ -295,7 +345,7 @@ def test_gmm_e_step(imitation):
     gmm = _mixture(0)
     rng = np.random.default_rng(1)
     z = np.vstack([gmm.sample(200, rng), rng.uniform(-300, 300, (5, 4))])
-    result = imitation.gmm_e_step(z, gmm)
+    result = _untouched(imitation, "gmm_e_step", z.copy(), gmm)
     assert isinstance(result, tuple) and len(result) == 2, (
         "gmm_e_step must return (responsibilities, log_likelihood)"
     )
@@ -325,7 +375,7 @@ def test_gmm_m_step(imitation):
     z = rng.normal(size=(150, 3)) * [1.0, 3.0, 0.5]
     gamma = rng.dirichlet(np.ones(4), size=150)
     reg = 1e-3
-    got = imitation.gmm_m_step(z, gamma, reg)
+    got = _untouched(imitation, "gmm_m_step", z.copy(), gamma.copy(), reg)
     assert isinstance(got, Gmm), (
         f"gmm_m_step must return a labkit.imitation.Gmm, got {type(got).__name__}"
     )
@@ -339,10 +389,24 @@ def test_gmm_m_step(imitation):
     )
     for k in range(4):
         want = np.cov(z.T, aweights=gamma[:, k], bias=True) + reg * np.eye(3)
-        assert np.allclose(got.covariances[k], want, atol=1e-8), (
+        if np.allclose(got.covariances[k], want, atol=1e-8):
+            continue
+        # the second moment about the origin, Σ_n γ_nk z_n z_nᵀ / N_k: the uncentred slip
+        moment = np.einsum("n,ni,nj->ij", gamma[:, k], z, z) / gamma[:, k].sum()
+        if np.allclose(got.covariances[k], moment + reg * np.eye(3), atol=1e-8):
+            hint = (
+                ": it is Σ_n γ_nk z_n z_nᵀ / N_k, the spread about the origin — a covariance is "
+                "centred: subtract the component's mean μ_k from every point before the outer "
+                "products (the two differ by μ_k μ_kᵀ)"
+            )
+        elif np.allclose(got.covariances[k], want - reg * np.eye(3), atol=1e-8):
+            hint = ": the regularisation εI is missing"
+        else:
+            hint = ""
+        raise AssertionError(
             f"gmm_m_step: covariance {k} differs from Σ_n γ_nk (z_n − μ_k)(z_n − μ_k)ᵀ / N_k "
             f"+ εI; its diagonal is {fmt(np.diag(got.covariances[k]))}, expected "
-            f"{fmt(np.diag(want))}"
+            f"{fmt(np.diag(want))}" + hint
         )
 
 
@@ -365,7 +429,7 @@ def test_gmm_em_never_lowers_the_likelihood(imitation):
     """gmm_em: the log-likelihood never falls, and the grader agrees with its last value"""
     for name, k in (("Angle", 6), ("Sine", 5)):
         z = _lasa_data(name)
-        fit = _returned_fit(imitation.gmm_em(z, k, np.random.default_rng(0)))
+        fit = _returned_fit(_untouched(imitation, "gmm_em", z.copy(), k, np.random.default_rng(0)))
         history = returned_array(fit.log_likelihood, "GmmFit.log_likelihood", (None,))
         assert len(history) >= 2, "gmm_em must record the log-likelihood of every iteration"
         drops = np.flatnonzero(np.diff(history) < -1e-6 * np.abs(history[1:]))
@@ -391,7 +455,7 @@ def test_gmm_em_finds_a_known_mixture(imitation):
     """gmm_em recovers the components of data drawn from a known mixture"""
     truth = _mixture(5, k=3, d=2)
     z = truth.sample(1500, np.random.default_rng(6))
-    fit = _returned_fit(imitation.gmm_em(z, 3, np.random.default_rng(7)))
+    fit = _returned_fit(_untouched(imitation, "gmm_em", z.copy(), 3, np.random.default_rng(7)))
     best = max(
         (_returned_fit(imitation.gmm_em(z, 3, np.random.default_rng(seed))).gmm for seed in (8, 9)),
         key=lambda g: g.log_likelihood(z),
@@ -405,8 +469,9 @@ def test_gmm_em_finds_a_known_mixture(imitation):
         assert gap <= 0.5, (
             f"gmm_em: data drawn from a mixture with a component at {fmt(m)}, but the "
             f"nearest fitted mean is {gap:.2f} away (fitted means {fmt(fit.gmm.means)}): "
-            "check that each M-step uses the responsibilities of the E-step just before it, and "
-            "that the loop stops only when the gain falls below the tolerance"
+            "check gmm_m_step (test_gmm_m_step), that each M-step uses the responsibilities of "
+            "the E-step just before it, and that the loop stops only when the gain falls below "
+            "the tolerance"
         )
     assert fit.gmm.log_likelihood(z) >= truth.log_likelihood(z) - 5.0, (
         "gmm_em: the fitted mixture explains the data worse than the mixture that drew it"
@@ -450,7 +515,10 @@ def _grader_gmr(gmm: Gmm, x: np.ndarray, inputs: int) -> np.ndarray:
 
 def _check_gmr(imitation, gmm: Gmm, inputs: int, x: np.ndarray) -> None:
     got = returned_array(
-        imitation.gmr(gmm, x, inputs), "gmr", (len(x), gmm.dim - inputs), finite=False
+        _untouched(imitation, "gmr", gmm, x.copy(), inputs),
+        "gmr",
+        (len(x), gmm.dim - inputs),
+        finite=False,
     )
     want = _grader_gmr(gmm, x, inputs)
     error = np.abs(got - want).max(axis=1)
@@ -487,7 +555,9 @@ def test_gmr_regresses_each_component(imitation):
     rng = np.random.default_rng(4)
     single = _mixture(1, k=1)
     x = np.vstack([single.sample(20, rng)[:, :2], rng.uniform(-200, 200, (5, 2))])
-    got = returned_array(imitation.gmr(single, x, 2), "gmr", (len(x), 2), finite=False)
+    got = returned_array(
+        _untouched(imitation, "gmr", single, x.copy(), 2), "gmr", (len(x), 2), finite=False
+    )
     want = _component_regression(single.means[0], single.covariances[0], x, 2)
     worst = int(np.argmax(np.abs(got - want).max(axis=1)))
     assert np.allclose(got, want, atol=1e-8, rtol=1e-10), (
@@ -557,7 +627,9 @@ def test_lyapunov_correction_makes_v_descend(imitation):
     target = np.array([2.0, -1.0])
     x = target + rng.uniform(-60, 60, (300, 2))
     f = rng.uniform(-80, 80, (300, 2))
-    u = imitation.lyapunov_correction(x, f, P, target, 100.0, 0.05)
+    u = _untouched(
+        imitation, "lyapunov_correction", x.copy(), f.copy(), P.copy(), target.copy(), 100.0, 0.05
+    )
     u = returned_array(u, "lyapunov_correction", (300, 2))
     e = x - target
     gradient = 2 * e @ P
@@ -687,8 +759,8 @@ def _check_modulation(imitation, obstacle: Ellipse, reactivity: float, seed: int
     local = np.column_stack([np.cos(angles), np.sin(angles)]) * obstacle.semi_axes * radii[:, None]
     x = local @ obstacle.rotation.T + centre
     f = rng.uniform(-30, 30, (40, 2))
-    args = (x, f, obstacle) if reactivity == 1.0 else (x, f, obstacle, reactivity)
-    u = returned_array(imitation.modulate(*args), "modulate", (40, 2))
+    args = (x.copy(), f.copy(), obstacle) + (() if reactivity == 1.0 else (reactivity,))
+    u = returned_array(_untouched(imitation, "modulate", *args), "modulate", (40, 2))
     n = obstacle.normal(x)
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
     e = np.column_stack([-n[:, 1], n[:, 0]])
@@ -786,7 +858,9 @@ def _check_fit_policy(imitation, x, y, where: str, **options) -> FeaturePolicy:
     ridge = options.get("ridge", 1e-3)
     count, bandwidth = options.get("features", 300), options.get("bandwidth", 3.0)
     seed = options.get("seed", 0)
-    policy = _returned_policy(imitation.fit_policy(x, y, **options), "fit_policy")
+    policy = _returned_policy(
+        _untouched(imitation, "fit_policy", x.copy(), y.copy(), **options), "fit_policy"
+    )
     features = FourierFeatures.fit(x, count, bandwidth, seed)
     same = (
         policy.features.frequencies.shape == features.frequencies.shape
@@ -871,8 +945,15 @@ def test_fit_policy_clones_the_expert(imitation):
 
 def _call_dagger(imitation, rounds: int, episodes: int, seed: int, demos: int = 10) -> DaggerRun:
     x, y = _expert_data(demos, seed)
-    run = imitation.dagger(
-        _reaching_task(), x, y, rounds, episodes, np.random.default_rng(seed + 100)
+    run = _untouched(
+        imitation,
+        "dagger",
+        _reaching_task(),
+        x.copy(),
+        y.copy(),
+        rounds,
+        episodes,
+        np.random.default_rng(seed + 100),
     )
     assert isinstance(run, DaggerRun), (
         f"dagger must return a labkit.imitation.dagger.DaggerRun, got {type(run).__name__}"
@@ -1094,13 +1175,15 @@ def _check_closest(imitation, target, where: str, posture=None, weight=None) -> 
     target = np.asarray(target, dtype=float)
     options = {}
     if posture is not None:
-        options["posture"] = posture
+        options["posture"] = np.array(posture, dtype=float)
     if weight is not None:
         options["posture_weight"] = weight
     reference = arm.home if posture is None else np.asarray(posture, dtype=float)
     w = 1e-5 if weight is None else weight
     q = returned_array(
-        imitation.closest_configuration(arm, target, **options), "closest_configuration", (7,)
+        _untouched(imitation, "closest_configuration", arm, target.copy(), **options),
+        "closest_configuration",
+        (7,),
     )
     outside = np.flatnonzero((q < arm.lower - 1e-9) | (q > arm.upper + 1e-9))
     assert outside.size == 0, (

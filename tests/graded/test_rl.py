@@ -6,6 +6,10 @@ gradient of a linear-Gaussian bandit, and measures a trained policy itself: it r
 returned policy and rolls it out with ``labkit.rl.rollout`` on seeds of its own. A test of a
 function that calls another exercise runs with the grader's version of that one
 (:func:`~labkit.grading.checks.graded_with`), so a wrong helper costs its own tests only.
+
+The grader keeps a copy of every array it passes and compares the argument with it after
+the call (``_untouched``): a function that writes into its input is told "changed its
+argument … in place", and the expectations come from the grader's own data.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.grading.checks import fmt, graded_with, returned_array
+from labkit.grading.checks import fmt, graded_with, returned_array, untouched
 from labkit.rl import Episode
 from labkit.rl.training import Normaliser, Training, evaluate
 
@@ -28,6 +32,11 @@ from labkit.rl.training import Normaliser, Training, evaluate
 def rl():
     """The implementation being graded (``LABKIT_SUBMISSION``)."""
     return labkit.exercise("rl")
+
+
+def _untouched(module, name: str, *args, **kwargs):
+    """``module.<name>(*args, **kwargs)``, failing when it writes into an array argument."""
+    return untouched(module, "rl", name, *args, **kwargs)
 
 
 # ------------------------------------------------------------------ reward-to-go
@@ -48,8 +57,10 @@ def _graded_reinforce(rl):
 
 def _check_reward_to_go(rl, shape, discount: float, seed: int) -> None:
     rewards = np.random.default_rng(seed).normal(size=shape)
-    got = returned_array(rl.reward_to_go(rewards, discount), "reward_to_go", shape)
-    want = _grader_reward_to_go(rewards, discount)
+    want = _grader_reward_to_go(rewards.copy(), discount)
+    got = returned_array(
+        _untouched(rl, "reward_to_go", rewards.copy(), discount), "reward_to_go", shape
+    )
     wrong = np.argwhere(~np.isclose(got, want, atol=1e-9))
     assert wrong.size == 0, (
         f"reward_to_go with γ = {discount}: episode {wrong[0, 0]}, step {wrong[0, 1]} is "
@@ -87,6 +98,8 @@ def _episodes(seed: int, count: int, steps: int, n: int, m: int) -> list[Episode
 
 
 def _grader_gradient(w, sigma, episodes, discount, baseline) -> np.ndarray:
+    """The estimate with the per-step baseline b_t (``baseline`` True), none (False), or
+    ``"scalar"``: one number for all steps, the mean of every G_t (a slip, for the feedback)."""
     returns = np.array(
         [
             [
@@ -96,7 +109,10 @@ def _grader_gradient(w, sigma, episodes, discount, baseline) -> np.ndarray:
             for e in episodes
         ]
     )
-    base = returns.mean(axis=0) if baseline else np.zeros(returns.shape[1])
+    if baseline == "scalar":
+        base = np.full(returns.shape[1], returns.mean())
+    else:
+        base = returns.mean(axis=0) if baseline else np.zeros(returns.shape[1])
     total = np.zeros_like(w)
     for e, g in zip(episodes, returns, strict=True):
         for t in range(e.length):
@@ -114,15 +130,23 @@ def test_reinforce_gradient_formula(rl):
         w = np.random.default_rng(6).normal(size=(2, 3))
         for baseline in (True, False):
             got = returned_array(
-                rl.reinforce_gradient(w, 0.7, episodes, 0.95, baseline),
+                _untouched(rl, "reinforce_gradient", w.copy(), 0.7, episodes, 0.95, baseline),
                 "reinforce_gradient",
                 (2, 3),
             )
             want = _grader_gradient(w, 0.7, episodes, 0.95, baseline)
             if not np.allclose(got, want, rtol=1e-7, atol=1e-9):
                 other = _grader_gradient(w, 0.7, episodes, 0.95, not baseline)
+                scalar = _grader_gradient(w, 0.7, episodes, 0.95, "scalar")
                 if np.allclose(got, other, rtol=1e-7, atol=1e-9):
                     hint = f"it is the estimate {'without' if baseline else 'with'} the baseline"
+                elif baseline and np.allclose(got, scalar, rtol=1e-7, atol=1e-9):
+                    hint = (
+                        "it subtracts one baseline for all steps (the mean of every G_t); the "
+                        "baseline is per step: b_t is the mean over the episodes of the "
+                        "reward-to-go G_t at that step t, since later steps have less reward "
+                        "to go"
+                    )
                 elif np.allclose(got, -want, rtol=1e-7, atol=1e-9):
                     hint = "the sign is flipped: the score of the action taken is (a − W x) xᵀ / σ²"
                 else:
@@ -153,7 +177,15 @@ def _check_bandit(rl, seed: int, sigma: float) -> None:
         # J(W) = E[−‖(W − K)x + σε‖²] = −‖W − K‖²_F − mσ², so ∇J = −2 (W − K)
         true = -2.0 * (w - k)
         got = returned_array(
-            rl.reinforce_gradient(w, sigma, _bandit(seed, 20000, w, k, sigma), 1.0, True),
+            _untouched(
+                rl,
+                "reinforce_gradient",
+                w.copy(),
+                sigma,
+                _bandit(seed, 20000, w, k, sigma),
+                1.0,
+                True,
+            ),
             "reinforce_gradient",
             (2, 3),
         )
@@ -188,7 +220,7 @@ def _check_cem(rl, count: int, d: int, fraction: float, extra: float, seed: int)
     rng = np.random.default_rng(seed)
     samples = rng.normal(size=(count, d))
     returns = rng.normal(size=count)
-    result = rl.cem_update(samples, returns, fraction, extra)
+    result = _untouched(rl, "cem_update", samples.copy(), returns.copy(), fraction, extra)
     assert isinstance(result, tuple | list) and len(result) == 2, (
         f"cem_update must return (mean, std), got {type(result).__name__}"
     )
@@ -237,7 +269,7 @@ def _check_normaliser(rl, sizes, offset: float, seed: int) -> Normaliser:
     state = Normaliser.empty(4)
     seen = []
     for i, batch in enumerate(batches):
-        state = rl.normaliser_update(state, batch)
+        state = _untouched(rl, "normaliser_update", state, batch.copy())
         assert isinstance(state, Normaliser), (
             f"normaliser_update must return a Normaliser, got {type(state).__name__}"
         )
@@ -289,7 +321,13 @@ def _check_ars_step(rl, shape, directions: int, top: int, seed: int) -> None:
     plus, minus = rng.normal(size=directions) * 5, rng.normal(size=directions) * 5
     # direction 0 is the best by max(r⁺, r⁻) and the worst by r⁺ alone
     plus[0], minus[0] = -20.0, 20.0
-    got = returned_array(rl.ars_step(theta, deltas, plus, minus, top, 0.02), "ars_step", shape)
+    got = returned_array(
+        _untouched(
+            rl, "ars_step", theta.copy(), deltas.copy(), plus.copy(), minus.copy(), top, 0.02
+        ),
+        "ars_step",
+        shape,
+    )
     want = _grader_ars_step(theta, deltas, plus, minus, top, 0.02)
     if np.allclose(got, want, atol=1e-10):
         return
@@ -325,7 +363,9 @@ def test_ars_step(rl):
     _check_ars_step(rl, (2, 3), 6, 3, 0)
     _check_ars_step(rl, (1, 4), 5, 5, 1)
     theta = np.ones((1, 2))
-    same = rl.ars_step(theta, np.ones((2, 1, 2)), np.ones(2), np.ones(2), 1, 0.1)
+    same = _untouched(
+        rl, "ars_step", theta.copy(), np.ones((2, 1, 2)), np.ones(2), np.ones(2), 1, 0.1
+    )
     assert np.allclose(returned_array(same, "ars_step", (1, 2)), theta), (
         "ars_step: when every return is the same (σ_R = 0) θ must stay as it is"
     )

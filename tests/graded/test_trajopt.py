@@ -7,11 +7,16 @@ and solves the 2-D problem with its own IPOPT formulation (``nlpsol`` on a flat 
 the same initial guess. A test of a function that needs another exercise (the via points
 need ``cubic_coefficients``, CHOMP and STOMP their matrices) checks that one first and, where
 it is wrong, runs with the grader's own in its place, so a wrong helper costs its own tests.
+
+The grader keeps a copy of every array it passes and compares the argument with it after
+the call (``_untouched``): a function that writes into its input is told "changed its
+argument … in place", and the expectations come from the grader's own data.
 """
 
 from __future__ import annotations
 
 import functools
+import types
 from pathlib import Path
 
 import casadi as ca
@@ -19,7 +24,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.grading.checks import fmt, graded_with, returned_array
+from labkit.grading.checks import fmt, graded_with, returned_array, untouched
 from labkit.planning.franka import FRANKA_QUERIES
 from labkit.robots.scenes import Box
 from labkit.trajopt import CartesianLine, Disc, PiecewisePolynomial, PlanarProblem
@@ -33,6 +38,11 @@ from labkit.trajopt.franka import FrankaTrajectory
 def trajopt():
     """The implementation being graded (``LABKIT_SUBMISSION``)."""
     return labkit.exercise("trajopt")
+
+
+def _untouched(module, name: str, *args, **kwargs):
+    """``module.<name>(*args, **kwargs)``, failing when it writes into an array argument."""
+    return untouched(module, "trajopt", name, *args, **kwargs)
 
 
 def _powers(coefficients: np.ndarray, t: float, order: int) -> np.ndarray:
@@ -82,7 +92,7 @@ _QUINTIC_HINTS = (
 
 def _check_cubic(trajopt, seed: int, dof: int, duration: float) -> None:
     d = _data(seed, dof)
-    a = trajopt.cubic_coefficients(d["q0"], d["qf"], d["v0"], d["vf"], duration)
+    a = _untouched(trajopt, "cubic_coefficients", d["q0"], d["qf"], d["v0"], d["vf"], duration)
     a = returned_array(a, "cubic_coefficients", (4, dof))
     _check_conditions(
         a,
@@ -109,7 +119,9 @@ def test_cubic_coefficients(trajopt):
 def _check_quintic(trajopt, seed: int, dof: int, duration: float) -> None:
     d = _data(seed, dof)
     args = (d["q0"], d["qf"], d["v0"], d["vf"], d["a0"], d["af"], duration)
-    a = returned_array(trajopt.quintic_coefficients(*args), "quintic_coefficients", (6, dof))
+    a = returned_array(
+        _untouched(trajopt, "quintic_coefficients", *args), "quintic_coefficients", (6, dof)
+    )
     _check_conditions(
         a,
         [
@@ -141,9 +153,9 @@ def test_quintic_rest_to_rest_is_symmetric(trajopt):
     """a rest-to-rest quintic and the other durations"""
     _check_quintic(trajopt, 4, 3, 0.25)
     q0, qf, duration = np.array([0.3, -1.0]), np.array([1.1, 0.5]), 2.0
-    zero = np.zeros(2)
+    zeros = [np.zeros(2) for _ in range(4)]  # one array per argument: each is checked
     a = returned_array(
-        trajopt.quintic_coefficients(q0, qf, zero, zero, zero, zero, duration),
+        _untouched(trajopt, "quintic_coefficients", q0.copy(), qf.copy(), *zeros, duration),
         "quintic_coefficients",
         (6, 2),
     )
@@ -172,7 +184,7 @@ def _heuristic(points: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 def _check_via(trajopt, points: np.ndarray, times: np.ndarray) -> None:
     with _graded_with(trajopt, "cubic_coefficients"):
-        result = trajopt.via_point_trajectory(points, times)
+        result = _untouched(trajopt, "via_point_trajectory", points.copy(), times.copy())
         assert isinstance(result, PiecewisePolynomial), (
             "via_point_trajectory must return a labkit.trajopt.PiecewisePolynomial (one Polynomial "
             f"per segment), got {type(result).__name__}"
@@ -245,25 +257,58 @@ def _profile_peaks(profile: str, distance: np.ndarray, duration: float) -> tuple
     )
 
 
+def _duration_slip(profile: str, distance, v_max, a_max, duration: float) -> str | None:
+    """The idea a wrong duration misses, where it is one of the typical slips."""
+    c_v, c_a = (float(peak[0]) for peak in _profile_peaks(profile, np.ones(1), 1.0))
+    by_velocity, by_acceleration = c_v * distance / v_max, c_a * distance / a_max
+    slips = (
+        (
+            np.maximum(by_velocity, by_acceleration).max(),
+            "the acceleration peaks at c_a D / T², so its limit bounds T by a square root, "
+            "T ≥ √(c_a D / a): solve the peak for T, not for T²",
+        ),
+        (
+            np.maximum(by_velocity, np.sqrt(by_acceleration)).min(),
+            "all joints share one T, so it must satisfy every joint's bound: the largest of "
+            "them, not the smallest",
+        ),
+    )
+    for value, idea in slips:
+        if np.isclose(duration, value, rtol=1e-6):
+            return idea
+    return None
+
+
 def _check_duration(trajopt, q0, qf, v_max, a_max, profile: str) -> None:
-    got = trajopt.minimum_duration(q0, qf, v_max, a_max, profile)
+    got = _untouched(
+        trajopt, "minimum_duration", q0.copy(), qf.copy(), v_max.copy(), a_max.copy(), profile
+    )
     duration = float(returned_array(got, "minimum_duration", ()))
     assert duration > 0, f"minimum_duration returned {duration:g} s; a duration is positive"
     distance = np.abs(np.asarray(qf) - np.asarray(q0))
     v, a = _profile_peaks(profile, distance, duration)
     # sampled peaks lie within 1e-8 of the true ones; the reference's margin is 1e-15
     over = np.flatnonzero((v > v_max * (1 + 1e-6)) | (a > a_max * (1 + 1e-6)))
+    slip = _duration_slip(profile, distance, v_max, a_max, duration)
     assert not len(over), (
         f"minimum_duration({profile!r}) returned {duration:.4g} s, but then joint {over[0]} "
         f"peaks at |q̇| = {v[over[0]]:.4g} (limit {v_max[over[0]]:g}) and |q̈| = "
-        f"{a[over[0]]:.4g} (limit {a_max[over[0]]:g}): find where the {profile} profile's "
-        "velocity and acceleration peak and how they scale with T"
+        f"{a[over[0]]:.4g} (limit {a_max[over[0]]:g}): "
+        + (
+            slip
+            or f"find where the {profile} profile's velocity and acceleration peak and how "
+            "they scale with T"
+        )
     )
     v, a = _profile_peaks(profile, distance, 0.99 * duration)
     assert np.any(v > v_max) or np.any(a > a_max), (
         f"minimum_duration({profile!r}) returned {duration:.4g} s, but 1 % less still keeps "
-        "every joint within its limits: the duration is longer than it needs to be (every "
-        "joint's limits give a lower bound on T; the answer is the largest of them)"
+        "every joint within its limits: the duration is longer than it needs to be ("
+        + (
+            slip
+            or "every joint's limits give a lower bound on T; the answer is the largest of them"
+        )
+        + ")"
     )
 
 
@@ -309,7 +354,10 @@ def _rotation_error(r: np.ndarray, target: np.ndarray) -> float:
 def _check_line(trajopt, q_start, x_goal, steps: int, must_finish: bool) -> CartesianLine:
     arm = _arm()
     tolerance = 1e-3
-    line = trajopt.cartesian_line(arm, q_start, x_goal, steps, tolerance)
+    q_start, x_goal = np.array(q_start, dtype=float), np.array(x_goal, dtype=float)
+    line = _untouched(
+        trajopt, "cartesian_line", arm, q_start.copy(), x_goal.copy(), steps, tolerance
+    )
     assert isinstance(line, CartesianLine), (
         f"cartesian_line must return a labkit.trajopt.CartesianLine, got {type(line).__name__}"
     )
@@ -422,15 +470,31 @@ def _reference_planar(problem: PlanarProblem, initial: np.ndarray) -> np.ndarray
 
 
 def _check_planar(trajopt, problem: PlanarProblem, initial: np.ndarray, label: str) -> None:
-    result = trajopt.optimise_planar_path(problem, initial.copy())
+    result = _untouched(trajopt, "optimise_planar_path", problem, initial.copy())
     points = returned_array(result, "optimise_planar_path", (problem.knots + 1, 2))
     broken = problem.violations(points, tolerance=1e-6)
-    assert not broken, (
-        f"optimise_planar_path ({label}) returned a path that breaks constraints: "
-        + "; ".join(broken[:3])
-        + (f"; and {len(broken) - 3} more" if len(broken) > 3 else "")
-        + " — every point must keep r + δ from every disc, and the ends are fixed"
-    )
+    if broken:
+        ideas = []
+        if any("too close" in b for b in broken):
+            ideas.append("every point must keep r + δ from every disc")
+        if any("from the start" in b or "from the goal" in b for b in broken):
+            ideas.append("the ends are fixed")
+        if any("max_step" in b for b in broken):
+            ideas.append(
+                "when problem.max_step is set, the bound ‖P_n − P_{n−1}‖² ≤ s² between "
+                "neighbouring points is a constraint of the programme like the discs (here it "
+                "binds: without it the optimum takes longer steps)"
+            )
+        shown = [b for b in broken if "max_step" not in b][:2] + [
+            b for b in broken if "max_step" in b
+        ][:1]
+        raise AssertionError(
+            f"optimise_planar_path ({label}) returned a path that breaks constraints: "
+            + "; ".join(shown)
+            + (f"; and {len(broken) - len(shown)} more" if len(broken) > len(shown) else "")
+            + " — "
+            + "; ".join(ideas)
+        )
     reference = _reference_planar(problem, initial)
     cost, best = problem.cost(points), problem.cost(reference)
     # the reference matches the grader's own solution to 1e-7 of the cost; a path around the
@@ -464,6 +528,26 @@ def test_planar_path_around_a_disc(trajopt):
     problem = _offset_problem(safety=0.1, knots=20)
     _check_planar(trajopt, problem, problem.detour_guess(+1), "guess on the left")
     _check_planar(trajopt, problem, problem.detour_guess(-1), "guess on the right")
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(10)
+def test_planar_path_step_bound_binds(trajopt):
+    """optimise_planar_path with a step bound that binds: six steps past a disc on the line"""
+    # Measured (the reference and the grader's nlpsol agree to 5e-9 of the cost): with
+    # max_step = 0.7 the largest step is 0.700000 from either guess, 3 of the 6 steps on the
+    # bound; the same problem without the bound takes a step of 0.828 from the left guess and
+    # 0.784 from the right one (12-18 % over it), so a programme that leaves it out breaks it.
+    problem = PlanarProblem(
+        np.array([-2.0, 0.0]),
+        np.array([2.0, 0.0]),
+        (Disc((0.2, 0.05), 0.5),),
+        safety=0.05,
+        knots=6,
+        max_step=0.7,
+    )
+    _check_planar(trajopt, problem, problem.detour_guess(+1), "step bound 0.7, guess on the left")
+    _check_planar(trajopt, problem, problem.detour_guess(-1), "step bound 0.7, guess on the right")
 
 
 @pytest.mark.points(2)
@@ -648,7 +732,7 @@ def _check_chomp(trajopt, name, start: str) -> None:
     with _graded_with(trajopt, "smoothness_matrix"):
         problem, costs = _franka(name)
         initial = _initial(name, start)
-        result = trajopt.chomp(problem, initial.copy(), iterations=60, costs=costs)
+        result = _untouched(trajopt, "chomp", problem, initial.copy(), iterations=60, costs=costs)
         iterates = _iterates(result, "chomp", problem, 60, initial)
         label = (
             f"{problem.name} from the {'straight line' if start == 'straight' else 'warm start'}"
@@ -666,8 +750,14 @@ def test_chomp_smoothest_step(trajopt):
     with _graded_with(trajopt, "smoothness_matrix"):
         problem, costs = _franka("table_clutter")
         initial = _initial("table_clutter", "straight")
-        result = trajopt.chomp(
-            problem, initial.copy(), iterations=1, obstacle_weight=0.0, costs=costs
+        result = _untouched(
+            trajopt,
+            "chomp",
+            problem,
+            initial.copy(),
+            iterations=1,
+            obstacle_weight=0.0,
+            costs=costs,
         )
         iterates = _iterates(result, "chomp", problem, 1, initial)
         smoothest = np.linspace(initial[0], initial[-1], problem.knots + 1)
@@ -704,7 +794,9 @@ def _check_stomp(trajopt, name, start: str, seed: int) -> None:
     with _graded_with(trajopt, "acceleration_matrix"):
         problem, costs = _franka(name)
         initial = _initial(name, start)
-        result = trajopt.stomp(problem, initial.copy(), np.random.default_rng(seed), costs=costs)
+        result = _untouched(
+            trajopt, "stomp", problem, initial.copy(), np.random.default_rng(seed), costs=costs
+        )
         iterates = _iterates(result, "stomp", problem, 40, initial)
         label = (
             f"{problem.name} from the {'straight line' if start == 'straight' else 'warm start'}"
@@ -741,8 +833,14 @@ def test_stomp_draws_from_its_generator(trajopt):
 
     def run(seed: int, global_seed: int) -> np.ndarray:
         np.random.seed(global_seed)  # noqa: NPY002 (a stomp on the global RNG changes with it)
-        result = trajopt.stomp(
-            problem, initial.copy(), np.random.default_rng(seed), iterations=3, costs=costs
+        result = _untouched(
+            trajopt,
+            "stomp",
+            problem,
+            initial.copy(),
+            np.random.default_rng(seed),
+            iterations=3,
+            costs=costs,
         )
         return returned_array(result, "stomp", (4, *problem.shape))
 
@@ -758,6 +856,198 @@ def test_stomp_draws_from_its_generator(trajopt):
     )
 
 
+def _recording(costs):
+    """A stand-in for ``costs`` (an ObstacleCost) whose methods stay in the grader: the
+    student's process calls them back, so the grader sees every trajectory stomp evaluates.
+    Returns it and the list of (method, trajectories) it records."""
+    seen: list[tuple[str, np.ndarray]] = []
+
+    def evaluate_many(trajectories, gradient=False):
+        batch = np.array(trajectories, dtype=float)
+        seen.append(("many", batch))
+        return costs.evaluate_many(batch, gradient)
+
+    def evaluate(positions, gradient=True):
+        seen.append(("one", np.array(positions, dtype=float)))
+        return costs.evaluate(positions, gradient)
+
+    def per_knot(positions):
+        seen.append(("one", np.array(positions, dtype=float)))
+        return costs.per_knot(positions)
+
+    def value(positions):
+        return costs.value(positions)
+
+    def gradient(positions):
+        return costs.gradient(positions)
+
+    stand_in = types.SimpleNamespace(
+        evaluate_many=evaluate_many,
+        evaluate=evaluate,
+        per_knot=per_knot,
+        value=value,
+        gradient=gradient,
+        problem=costs.problem,
+        epsilon=costs.epsilon,
+        resolution=costs.resolution,
+    )
+    return stand_in, seen
+
+
+def _rollouts_of(seen, iterates: np.ndarray, rollouts: int) -> list[np.ndarray]:
+    """The rollouts of each iteration among the recorded trajectories: the batches of
+    evaluate_many, or else the single trajectories that are not an iterate (in order; the
+    objective of a candidate, evaluated after its rollouts, dropped)."""
+    iterations = len(iterates) - 1
+    batches = [t for kind, t in seen if kind == "many"]
+    if batches and sum(len(b) for b in batches) == iterations * rollouts:
+        rows = np.concatenate(batches)
+        return [rows[k * rollouts : (k + 1) * rollouts] for k in range(iterations)]
+    singles = [
+        t for kind, t in seen if kind == "one" and not any(np.array_equal(t, q) for q in iterates)
+    ]
+    for group in (rollouts, rollouts + 1):
+        if len(singles) == iterations * group:
+            return [np.array(singles[k * group : k * group + rollouts]) for k in range(iterations)]
+    raise AssertionError(
+        f"stomp ({iterations} iterations of {rollouts} rollouts): the grader could not find "
+        "the rollouts among the trajectories your stomp evaluated: evaluate each iteration's "
+        "rollouts with costs.evaluate_many(trials) (the docstring's step 2)"
+    )
+
+
+def _grader_smoothing(n: int) -> np.ndarray:
+    """M: the inverse of the grader's own R, each column divided by n times its largest entry."""
+    inverse = np.linalg.inv(_grader_gram(n, 2))
+    return inverse / (n * np.max(inverse, axis=0))
+
+
+def _grader_stomp_update(problem, costs, knots, trials, sensitivity, control_weight, rule="right"):
+    """The grader's own STOMP update of ``knots`` from the rollouts ``trials`` (K, N+1, 7),
+    the docstring's steps 2-4 (``rule`` names a typical slip instead, for the feedback)."""
+    n = problem.knots
+    noise = trials[:, 1:-1] - knots[1:-1]
+    # the accelerations of every rollout at every knot, padded with the arm at rest
+    ends = np.concatenate([trials[:, :1], trials, trials[:, -1:]], axis=1)
+    second = ends[:, :-2] - 2.0 * ends[:, 1:-1] + ends[:, 2:]
+    obstacle = np.stack([terms.per_knot for terms in costs.evaluate_many(trials)])
+    cost = (obstacle + 0.5 * control_weight * np.einsum("kid,kid->ki", second, second))[:, 1:-1]
+    best, worst = np.min(cost, axis=0), np.max(cost, axis=0)
+    scaled = (cost - best) / np.where(worst > best + 1e-12, worst - best, 1.0)
+    if rule == "no exponential":
+        probability = 1.0 - scaled
+    elif rule == "costs not scaled":
+        probability = np.exp(-sensitivity * (cost - best))
+    else:
+        probability = np.exp(-sensitivity * scaled)
+    if rule == "not normalised":
+        pass
+    elif rule == "normalised over everything":
+        probability = probability / np.sum(probability)
+    else:
+        probability = probability / np.sum(probability, axis=0, keepdims=True)
+    change = np.einsum("ki,kij->ij", probability, noise)
+    if rule != "not smoothed":
+        change = _grader_smoothing(n) @ change
+    out = np.array(knots, dtype=float)
+    out[1:-1] = np.clip(knots[1:-1] + change, problem.lower, problem.upper)
+    return out
+
+
+_STOMP_SLIPS = {
+    "no exponential": "the probabilities are not exponentials of the costs: P_{k,i} ∝ "
+    "exp(−h (S_{k,i} − min_k S_{k,i}) / (max_k S_{k,i} − min_k S_{k,i})), so that the cheapest "
+    "rollouts at a knot dominate its update (revisit step 3, the softmax of the scaled costs)",
+    "costs not scaled": "the costs are not scaled by their range at each knot before the "
+    "exponential: h multiplies (S − min_k S)/(max_k S − min_k S), which lies in [0, 1] at "
+    "every knot",
+    "not normalised": "the probabilities of a knot do not sum to 1 over the rollouts: "
+    "normalise them at each knot, so that δθ_i is a weighted average of the noise, not a sum",
+    "normalised over everything": "the probabilities are normalised over all knots at once: "
+    "normalise them over the rollouts at each knot separately",
+    "not smoothed": "the update is added without the smoothing matrix: θ ← θ + M δθ",
+}
+
+
+def _check_stomp_rule(trajopt, seed: int, iterations: int, **options) -> None:
+    from labkit.trajopt import TrajectoryObjective
+
+    with _graded_with(trajopt, "acceleration_matrix"):
+        problem, costs = _franka("table_clutter")
+        initial = _initial("table_clutter", "straight")
+        rollouts = options.get("rollouts", 10)
+        sensitivity = options.get("sensitivity", 10.0)
+        control_weight = options.get("control_weight", 1.0)
+        stand_in, seen = _recording(costs)
+        result = _untouched(
+            trajopt,
+            "stomp",
+            problem,
+            initial.copy(),
+            np.random.default_rng(seed),
+            iterations=iterations,
+            costs=stand_in,
+            **options,
+        )
+        iterates = _iterates(result, "stomp", problem, iterations, initial)
+        objective = TrajectoryObjective(costs, 1.0, control_weight, 2)
+        where = f"stomp (seed {seed}, {rollouts} rollouts, h = {sensitivity:g})"
+        for k, trials in enumerate(_rollouts_of(seen, iterates, rollouts)):
+            assert trials.shape == (rollouts, *problem.shape), (
+                f"{where}: iteration {k + 1} evaluated rollouts of shape {trials.shape}, "
+                f"expected {rollouts} trajectories ({rollouts}, {problem.knots + 1}, 7)"
+            )
+            current = iterates[k]
+            candidate = _grader_stomp_update(
+                problem, costs, current, trials, sensitivity, control_weight
+            )
+            taken = objective(candidate) <= objective(current)
+            want = candidate if taken else current
+            got = iterates[k + 1]
+            # the reference matches the grader's update to 2e-16 rad (the graded runs, seeds 0
+            # and 5, and seeds 1-3 of the same problem; no rollout at a joint limit); the slips
+            # of _STOMP_SLIPS differ from it by 1.7e-3-0.44 rad in the graded iterations
+            if np.abs(got - want).max() <= 1e-8:
+                continue
+            if taken and np.abs(got - current).max() <= 1e-12:
+                raise AssertionError(
+                    f"{where}: iteration {k + 1} repeats the iterate, but the update the "
+                    "grader computes from your own rollouts lowers the objective from "
+                    f"{objective(current):.6g} to {objective(candidate):.6g}: check the "
+                    "per-knot costs, the probabilities and the smoothed update θ + M δθ"
+                )
+            hint = next(
+                (
+                    text
+                    for rule, text in _STOMP_SLIPS.items()
+                    if np.abs(
+                        got
+                        - _grader_stomp_update(
+                            problem, costs, current, trials, sensitivity, control_weight, rule
+                        )
+                    ).max()
+                    <= 1e-8
+                ),
+                "recompute it as the docstring's steps 2-4: S_{k,i} the obstacle cost at knot i "
+                "plus control_weight · ½‖q̈_i‖², P_{k,i} = exp(−h (S − min_k S)/(max_k S − "
+                "min_k S)) normalised over the rollouts, δθ_i = Σ_k P_{k,i} ε_{k,i}, θ ← θ + M δθ",
+            )
+            raise AssertionError(
+                f"{where}: iteration {k + 1} differs by up to {np.abs(got - want).max():.3g} "
+                "rad from the update the grader computes from your own rollouts: " + hint
+            )
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(
+    20
+)  # the reference: 1.6 s alone in the worker (the cost built), 0.9 s after
+def test_stomp_update_rule(trajopt):
+    """stomp's update is the probability-weighted, M-smoothed average of its rollouts' noise"""
+    _check_stomp_rule(trajopt, 0, 3)
+    _check_stomp_rule(trajopt, 5, 2, rollouts=6, sensitivity=4.0, control_weight=2.0)
+
+
 @pytest.mark.points(2)
 @pytest.mark.visibility("hidden")
 @pytest.mark.time_limit(90)
@@ -769,19 +1059,23 @@ def test_stomp_other_problems(trajopt):
 
 # ------------------------------------------------------------ SCP
 @functools.cache
-def _program(name):
+def _program(name, role: str = "sent"):
+    """The programme of ``name``: ``"sent"`` to the student's scp, ``"grader"`` for the grader's
+    own merits and violations. Two instances: evaluating one fills it with CasADi buffers that
+    cannot be pickled, and a second test that sends it again would fail."""
     from labkit.trajopt import TrajectoryProgram
 
     return TrajectoryProgram(_franka(name)[0])
 
 
-def _check_scp(trajopt, name) -> None:
+def _check_scp(trajopt, name, initial_penalty: float | None = None) -> None:
     from labkit.trajopt import ScpResult
     from labkit.trajopt.franka import warm_start
 
-    problem, program = _franka(name)[0], _program(name)
+    problem, program = _franka(name)[0], _program(name, "grader")
     initial = warm_start(name)
-    result = trajopt.scp(program, initial.copy())
+    options = {} if initial_penalty is None else {"penalty": initial_penalty}
+    result = _untouched(trajopt, "scp", _program(name), initial.copy(), **options)
     assert isinstance(result, ScpResult), (
         f"scp must return a labkit.trajopt.ScpResult (positions and the accepted iterates), got "
         f"{type(result).__name__}"
@@ -809,6 +1103,27 @@ def _check_scp(trajopt, name) -> None:
     assert np.allclose(positions, accepted[-1][0], atol=1e-12), (
         "scp's positions must be its last accepted iterate"
     )
+    penalties = [float(mu) for _, mu in accepted]
+    falls = [i for i in range(1, len(penalties)) if penalties[i] < penalties[i - 1]]
+    assert not falls, (
+        f"scp ({problem.name}): accepted step {falls[0]} has the penalty μ = "
+        f"{penalties[falls[0]]:g}, after {penalties[falls[0] - 1]:g} before it: μ only grows "
+        "(×10 each time the inner loop ends with the constraints still violated)"
+    )
+    if initial_penalty is not None:
+        violation = program.violation(positions)
+        # measured from table_clutter's warm start with μ₀ = 0.02-0.07: the reference (and
+        # variants that clamp μ at max_penalty or keep the radius) end at violations of
+        # 1e-18-5e-9 with μ raised to 10³-10⁵; a μ that never grows ends at 0.041-0.34, the
+        # goal missed by 4-29 cm (μ₀ = 0.05 here: 9e-11 against 0.058)
+        assert violation <= 1e-6 or max(penalties) > penalties[0], (
+            f"scp ({problem.name}) from the warm start with the initial penalty μ = "
+            f"{penalties[0]:g} ends with the constraints violated by {violation:.3g} (ℓ1), and "
+            f"every accepted iterate has μ = {penalties[0]:g}: at a small μ the merit "
+            "f + μ·violation is lowest outside the feasible set, so the inner loop settles "
+            "there. The outer loop must raise the penalty (×10, up to max_penalty) while the "
+            "violation is not (near) zero, and run the inner loop again"
+        )
     _check_valid("scp", problem, positions, f"{problem.name} from the warm start")
 
 
@@ -817,6 +1132,15 @@ def _check_scp(trajopt, name) -> None:
 def test_scp_accepts_only_improvements(trajopt):
     """scp from the warm start in the clutter: every accepted step lowers the merit, the result is valid"""
     _check_scp(trajopt, "table_clutter")
+
+
+@pytest.mark.points(2)
+@pytest.mark.time_limit(
+    45
+)  # the reference: 4.3 s alone in the worker (the programme built), 1.3 s after
+def test_scp_raises_the_penalty(trajopt):
+    """scp from the warm start in the clutter with a small initial penalty: μ must grow to feasibility"""
+    _check_scp(trajopt, "table_clutter", initial_penalty=0.05)
 
 
 @pytest.mark.points(2)
