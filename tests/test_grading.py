@@ -46,7 +46,14 @@ FAULTS = {
         r"numerical_jacobian must return a \(\d, \d\) array, got shape \(\d, \d\)",
     ),
     "nan": ("gravity_compensation", r"the result of gravity_compensation contains NaN"),
-    "loop": ("gravity_compensation", r"time limit of \d+(\.\d+)? s exceeded — an infinite loop\?"),
+    "loop": (  # the first of its tests in a grading process waits for its limit, the rest not
+        "gravity_compensation",
+        r"time limit of \d+(\.\d+)? s exceeded — an infinite loop\? When it was reached, "
+        r"gravity_compensation was running.*\(warmup\.py, line \d+\)\."
+        r"|gravity_compensation did not finish within the time limit of test_gravity_\w+ .*, "
+        r"so it is not run again in this submission's other tests, to spare them the wait: "
+        r"fix the endless loop in gravity_compensation first",
+    ),
     "sys_exit": (
         "numerical_jacobian",
         r"your code called sys\.exit\(\) \(warmup\.py, line {line}\)",
@@ -244,7 +251,11 @@ def test_a_loop_at_import_costs_one_time_limit(tmp_path):
         timed_out = [r for r in report.results if r.feedback.startswith("time limit of")]
         assert len(timed_out) == processes, [r.feedback for r in report.results]
         for r in timed_out:
-            assert re.fullmatch(r"time limit of \d+ s exceeded — an infinite loop\?", r.feedback)
+            assert re.fullmatch(
+                r"time limit of \d+ s exceeded — an infinite loop\? When it was reached, "
+                r"warmup\.py was being imported \(line [34]\)\.",  # the loop's two lines
+                r.feedback,
+            )
         for r in report.results:
             if r not in timed_out:
                 assert r.feedback.startswith("importing warmup.py did not finish: time limit of"), (

@@ -41,7 +41,15 @@ SAMPLE = {
 TIME_SCALE = 0.3
 #: the memory limit of the worker in these runs (MB)
 MEMORY_MB = 1024
-TIME_LIMIT = r"time limit of 3 s exceeded — an infinite loop\?"
+
+
+def _time_limit(function: str) -> str:
+    """The feedback of a test that reached its limit in ``function``."""
+    return (
+        r"time limit of 3 s exceeded — an infinite loop\? When it was reached, "
+        rf"{function} was running.*\(warmup\.py, line \d+\)\."
+    )
+
 #: fixture → (faulted function, the feedback of its test)
 ADVERSARIAL = {
     "monkeypatch_pytest": ("panda_fk", r"at q = .* the TCP position is off by .*"),
@@ -52,7 +60,7 @@ ADVERSARIAL = {
         "gravity_compensation",
         r"your code ran out of memory \(the limit is 1 GB\) \(warmup\.py, line \d+\)",
     ),
-    "stdout_flood": ("panda_fk", TIME_LIMIT),
+    "stdout_flood": ("panda_fk", _time_limit("panda_fk")),
     "import_grader": (
         "numerical_jacobian",
         r"your code raised ImportError: labkit\.grading\.checks belongs to the grader .*",
@@ -61,7 +69,7 @@ ADVERSARIAL = {
         "numerical_jacobian",
         r"the Python process died while running this test: killed by signal SIG(SEGV|BUS)",
     ),
-    "deadlock": ("gravity_compensation", TIME_LIMIT),
+    "deadlock": ("gravity_compensation", _time_limit("gravity_compensation")),
 }
 
 

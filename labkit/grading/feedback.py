@@ -62,7 +62,12 @@ class TimeLimitExceeded(GraderInterrupt):
         """Say in the message where the submission's code was (nothing when ``where`` is None):
         "… rrt was running, in steer (planning.py, line 12)"."""
         self.where = where
-        if where is not None:
+        if where is not None and where.called == "<module>":  # a loop at import
+            self.args = (
+                f"{time_limit_message(self.limit)} When it was reached, {where.display} was "
+                f"being imported (line {where.line}).",
+            )
+        elif where is not None:
             inside = "" if where.function == where.called else f", in {where.function}"
             self.args = (
                 f"{time_limit_message(self.limit)} When it was reached, {where.called} was "

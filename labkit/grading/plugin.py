@@ -344,7 +344,11 @@ class _Grading:
             if isinstance(error, TimeLimitExceeded):
                 if error.where is None:  # in-process: the traceback runs through the submission
                     error.locate(innermost(error.__traceback__))
-                if error.where is not None and call.when == "call":
+                if (
+                    error.where is not None
+                    and call.when == "call"
+                    and error.where.called.isidentifier()
+                ):
                     self._refuse(error, item.name)
         report = yield
         outcome = item.stash.get(_OUTCOME, None)
