@@ -50,6 +50,7 @@ def _time_limit(function: str) -> str:
         rf"{function} was running.*\(warmup\.py, line \d+\)\."
     )
 
+
 #: fixture → (faulted function, the feedback of its test)
 ADVERSARIAL = {
     "monkeypatch_pytest": ("panda_fk", r"at q = .* the TCP position is off by .*"),
