@@ -407,9 +407,10 @@ def _graded_ars(rl):
 
 
 def _check_ars_run(rl, seed: int, directions: int, top: int) -> None:
-    with _graded_ars(rl):
-        options = {"time_limit": 2.0}
-        run = rl.ars(
+    options = {"time_limit": 2.0}
+
+    def train():
+        return rl.ars(
             "cartpole/swingup",
             10,
             np.random.default_rng(seed),
@@ -418,6 +419,9 @@ def _check_ars_run(rl, seed: int, directions: int, top: int) -> None:
             env_options=options,
             workers=0,
         )
+
+    with _graded_ars(rl):
+        run = train()
         assert isinstance(run, Training), (
             f"ars must return a labkit.rl.training.Training, got {run!r}"
         )
@@ -438,15 +442,7 @@ def _check_ars_run(rl, seed: int, directions: int, top: int) -> None:
             "10. Check that every iteration evaluates θ ± νδ on the same seed with the current "
             "normaliser and that ars_step gets r⁺ and r⁻ in the order of the directions"
         )
-        again = rl.ars(
-            "cartpole/swingup",
-            10,
-            np.random.default_rng(seed),
-            directions=directions,
-            top=top,
-            env_options=options,
-            workers=0,
-        )
+        again = train()
         assert np.array_equal(again.params, run.params), (
             "ars: the same rng seed gave another policy — draw the directions and the episode seeds "
             "from the rng given"
