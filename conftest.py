@@ -17,3 +17,13 @@ if (
     and (Path(__file__).resolve().parent / "solutions").is_dir()
 ):
     os.environ["LABKIT_SUBMISSION"] = "solutions"
+
+
+def pytest_collection_modifyitems(config, items):
+    """Notebooks and the graded tests (run on the reference) are ``long``: the quick tier
+    (``pytest -m "not long"``) skips them, and the tests marked so where they are defined."""
+    import pytest
+
+    for item in items:
+        if item.path.suffix == ".ipynb" or "graded" in item.path.parts:
+            item.add_marker(pytest.mark.long)

@@ -18,6 +18,8 @@ import subprocess
 import zipfile
 from pathlib import Path
 
+import pytest
+
 from labkit.grading import release
 from labkit.grading.archive import open_submission
 from labkit.grading.autograder import VENV, build_autograder, validate_results
@@ -38,6 +40,7 @@ def _fixture_source(name: str) -> str:
     return apply_patch((ROOT / "solutions" / "warmup.py").read_text(), patch.read_text())
 
 
+@pytest.mark.long
 def test_the_gradescope_bundle_grades_a_submission(tmp_path):
     """Gradescope's layout end to end, with the real bundle of every topic: the zip unpacked
     into ROOT/source, setup.sh run as written (a real virtual environment and pip install of

@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+#: each benchmark runs for seconds: the quick tier (pytest -m "not long") skips them
+pytestmark = pytest.mark.long
 
 
 def test_planning_benchmark_runs() -> None:

@@ -244,6 +244,7 @@ def test_a_fault_costs_only_its_function(fault, tmp_path):
     assert report.score == report.max_score - lost
 
 
+@pytest.mark.long
 def test_a_loop_at_import_costs_one_time_limit(tmp_path):
     (tmp_path / "warmup.py").write_text("import numpy as np\n\nwhile True:\n    pass\n")
     for processes in (1, 2):  # one time limit per grading process, the rest fail fast
@@ -264,6 +265,7 @@ def test_a_loop_at_import_costs_one_time_limit(tmp_path):
         assert report.score == 0
 
 
+@pytest.mark.long
 def test_watchdog_kills_what_the_time_limit_cannot_stop(tmp_path, monkeypatch):
     """A loop with SIGALRM ignored, and a thread that keeps the process alive after the last test."""
     """In-process grading (no student worker), where only the runner's watchdog helps."""

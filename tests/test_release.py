@@ -241,6 +241,7 @@ def test_bundle_layout(bundle):
     assert all(f"def {t.name}(" in graded for t in collect(["warmup"]) if t.visibility == "visible")
 
 
+@pytest.mark.long
 def test_students_can_check_in_the_bundle(bundle):
     out, _ = bundle
     result = subprocess.run(

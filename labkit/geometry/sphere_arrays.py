@@ -11,6 +11,7 @@ compiled once. :func:`tiny_arrays` is a one-sphere model on which :func:`warm_up
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba.core import types
 from numba.experimental import structref
@@ -99,10 +100,17 @@ class SphereArrays(structref.StructRefProxy):
         for name, columns in _COLUMNS.items():
             out[name] = out[name].reshape(-1, *columns)
         out["grid_scale"] = float(arrays["grid_scale"])
-        return cls(*(out[name] for name in FIELDS))
+        return _construct(*(out[name] for name in FIELDS))
 
 
 structref.define_proxy(SphereArrays, _SphereArraysType, list(FIELDS))
+
+
+@numba.njit(cache=True)
+def _construct(*arrays):
+    """``SphereArrays(*arrays)``, compiled once and cached on disk: the proxy's own
+    ``__new__`` compiles its constructor again in every process (about 1 s)."""
+    return SphereArrays(*arrays)
 
 
 _INTS = (

@@ -97,6 +97,11 @@ def _environment(submission: str | None, scale: float) -> dict[str, str]:
         PYTHONUNBUFFERED="1",
         LABKIT_TIME_SCALE=repr(scale),
     )
+    # One thread for the solvers and BLAS, as in the student worker: graded runs go side by side
+    # (two processes, each with its worker), and on cito's tests OpenMP's spinning threads
+    # doubled the CPU time (18.5 s for 11.6 s of wall time) without a gain in wall time.
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(name, "1")
     env.pop(ENV_VAR, None)
     if submission is not None:
         env[ENV_VAR] = submission

@@ -12,6 +12,10 @@ a regular expression the feedback of each must match::
         test_steer: must return a \\(2,\\) array
     \"\"\"
 
+A fixture whose mistake is a hang may add a line ``time scale: 0.5`` (before ``expect:``):
+the factor on the time limits it is graded with in the suite, so that the wait for the
+limit it must reach is short.
+
 Every graded test of the topic that is not listed must pass — a wrong
 function costs its own tests (the trees that call ``steer`` are graded with
 the grader's), and where another test must use the submission's own, that
@@ -35,14 +39,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from labkit.grading import reach
 from labkit.grading.patch import apply_patch
 from labkit.submission import ROOT
 
-__all__ = ["FIXTURES", "WrongAnswer", "build", "check_answer", "load", "main"]
+__all__ = ["FIXTURES", "WrongAnswer", "build", "check_answer", "load", "main", "reached_tests"]
 
 #: where the wrong answers live, relative to the repository root
 FIXTURES = Path("tests") / "fixtures" / "wrong"
 _EXPECT = re.compile(r"^\s*(?P<test>test_\w+)\s*:\s*(?P<pattern>.+?)\s*$")
+_TIME_SCALE = re.compile(r"^\s*time scale:\s*(?P<scale>[0-9.]+)\s*$", re.I)
 
 
 @dataclass(frozen=True)
@@ -54,6 +60,7 @@ class WrongAnswer:
     path: Path
     summary: str
     expect: dict[str, str]
+    time_scale: float | None = None
 
     @property
     def label(self) -> str:
@@ -66,8 +73,11 @@ def _parse(topic: str, path: Path) -> WrongAnswer:
     lines = doc.splitlines()
     summary = lines[0].strip() if lines else ""
     expect: dict[str, str] = {}
-    inside = False
+    inside, scale = False, None
     for line in lines[1:]:
+        if not inside and _TIME_SCALE.match(line):
+            scale = float(_TIME_SCALE.match(line)["scale"])
+            continue
         if line.strip().lower() == "expect:":
             inside = True
             continue
@@ -82,7 +92,7 @@ def _parse(topic: str, path: Path) -> WrongAnswer:
         raise ValueError(
             f"{path}: the docstring needs a first line (the mistake) and an 'expect:' block"
         )
-    return WrongAnswer(topic, path.stem, path, summary, expect)
+    return WrongAnswer(topic, path.stem, path, summary, expect, scale)
 
 
 def load(topic: str, root: Path = ROOT) -> list[WrongAnswer]:
@@ -91,13 +101,33 @@ def load(topic: str, root: Path = ROOT) -> list[WrongAnswer]:
     return [_parse(topic, p) for p in sorted(folder.glob("*.py")) if not p.stem.startswith("_")]
 
 
+def _patched(answer: WrongAnswer, root: Path) -> tuple[str, str]:
+    reference = (Path(root) / "solutions" / f"{answer.topic}.py").read_text()
+    return reference, apply_patch(reference, answer.path.read_text(), str(answer.path))
+
+
 def build(answer: WrongAnswer, folder: Path, root: Path = ROOT) -> Path:
     """Write the submission (``<folder>/<topic>.py``) of ``answer``; the folder."""
-    reference = (Path(root) / "solutions" / f"{answer.topic}.py").read_text()
     folder.mkdir(parents=True, exist_ok=True)
-    patched = apply_patch(reference, answer.path.read_text(), str(answer.path))
-    (folder / f"{answer.topic}.py").write_text(patched)
+    (folder / f"{answer.topic}.py").write_text(_patched(answer, root)[1])
     return folder
+
+
+def reached_tests(answer: WrongAnswer, tests: Sequence[str], root: Path = ROOT) -> list[str]:
+    """The names among ``tests`` (the topic's graded tests) that ``answer`` can change: those
+    whose code reaches a function the patch changes (:func:`labkit.grading.reach.select`).
+    Raises ``ValueError`` when a test the fixture expects to fail is not among them (the
+    reading of the sources missed a way in: grade that fixture on every test)."""
+    reference, patched = _patched(answer, root)
+    source = (Path(root) / "tests" / "graded" / f"test_{answer.topic}.py").read_text()
+    picked = reach.select(tests, reach.graded_reach(source), reach.affected(reference, patched))
+    missed = sorted(set(answer.expect) - {t.partition("[")[0] for t in picked})
+    if missed:
+        raise ValueError(
+            f"{answer.label}: expects {', '.join(missed)} to fail, but its code reaches no "
+            "function the patch changes (labkit.grading.reach)"
+        )
+    return picked
 
 
 def check_answer(answer: WrongAnswer, report) -> list[str]:
@@ -105,7 +135,8 @@ def check_answer(answer: WrongAnswer, report) -> list[str]:
     ``answer`` expects; empty when every listed test fails with matching feedback and every
     other test passes."""
     problems = []
-    seen = {r.test.name.partition("[")[0] for r in report.results}
+    tests = [r.test for r in report.results] + list(report.not_run)
+    seen = {t.name.partition("[")[0] for t in tests}
     for name in sorted(set(answer.expect) - seen):
         problems.append(f"{answer.label}: expects {name}, which the topic has no test of")
     for result in report.results:

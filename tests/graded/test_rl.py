@@ -409,10 +409,10 @@ def _graded_ars(rl):
 def _check_ars_run(rl, seed: int, directions: int, top: int) -> None:
     options = {"time_limit": 2.0}
 
-    def train():
+    def train(iterations: int):
         return rl.ars(
             "cartpole/swingup",
-            10,
+            iterations,
             np.random.default_rng(seed),
             directions=directions,
             top=top,
@@ -421,7 +421,7 @@ def _check_ars_run(rl, seed: int, directions: int, top: int) -> None:
         )
 
     with _graded_ars(rl):
-        run = train()
+        run = train(10)
         assert isinstance(run, Training), (
             f"ars must return a labkit.rl.training.Training, got {run!r}"
         )
@@ -442,10 +442,13 @@ def _check_ars_run(rl, seed: int, directions: int, top: int) -> None:
             "10. Check that every iteration evaluates θ ± νδ on the same seed with the current "
             "normaliser and that ars_step gets r⁺ and r⁻ in the order of the directions"
         )
-        again = train()
-        assert np.array_equal(again.params, run.params), (
-            "ars: the same rng seed gave another policy — draw the directions and the episode seeds "
-            "from the rng given"
+        # the same seed again, for two iterations (a fifth of the cost of ten): a run that
+        # draws anything from another generator already differs in its first mean return
+        again = train(2)
+        assert np.array_equal(again.curve, run.curve[:2]), (
+            "ars: the same rng seed gave another policy (the first two mean returns of the "
+            f"curve were {fmt(run.curve[:2])}, and {fmt(again.curve)} when run again) — draw the "
+            "directions and the episode seeds from the rng given"
         )
 
 
