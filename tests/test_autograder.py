@@ -47,7 +47,7 @@ def test_the_gradescope_bundle_grades_a_submission(tmp_path):
     what grading needs), run_autograder copied to ROOT/ and run on a submission of two files:
     the warm-up with a NaN in gravity compensation, and the reference trajopt (its hidden tests
     read their problem's warm start from the bundle's hidden data). Measured: setup.sh 26 s,
-    run_autograder 25 s on 2 cores."""
+    run_autograder 25 s on 2 cores before setup.sh cached the compiled passes."""
     root = tmp_path / "autograder"
     bundle = build_autograder(tmp_path / "autograder.zip")
     with zipfile.ZipFile(bundle) as archive:
@@ -93,6 +93,8 @@ def test_the_gradescope_bundle_grades_a_submission(tmp_path):
         check=True,
     ).stdout.lower()
     assert "jupyterlab" not in installed and "ipywidgets" not in installed  # grading needs neither
+    # the compiled passes are cached in the image, once: a submission loads them, never compiles
+    assert list((root / "source" / "labkit" / "geometry" / "__pycache__").glob("compiled.*.nbi"))
     shutil.copy2(root / "source" / "run_autograder", root / "run_autograder")
 
     (root / "submission" / "lab" / "exercises").mkdir(parents=True)

@@ -83,6 +83,12 @@ TESTS = textwrap.dedent(
 
 
     CHECKS = {"steer": lambda p: p.steer(0, 1)}
+    TABLE = {"steer": lambda p: p.steer(0, 1)}
+    TABLE["grid"] = lambda p: p.grid(2)
+
+
+    def _by_name(planning, name):
+        return TABLE[name](planning)
 
 
     def _check_tree(planning, function):
@@ -111,6 +117,10 @@ TESTS = textwrap.dedent(
 
     def test_handed_over(planning):
         somewhere_else(planning)
+
+
+    def test_table_entry(planning):
+        _by_name(planning, "grid")
     """
 )
 
@@ -122,6 +132,8 @@ def test_a_test_reaches_what_it_names_through_helpers_strings_and_getattr():
     assert "rrt" in reached["test_rrt"]  # by getattr, the string where the caller gives it
     assert "steer" in reached["test_star"]  # through a module-level dict
     assert reached["test_handed_over"] == EVERYTHING
+    # a table only indexed reaches the entries whose key the test holds; used plainly, all
+    assert "grid" in reached["test_table_entry"] and "steer" not in reached["test_table_entry"]
     tests = ["test_steer", "test_steer_in_place", "test_rrt", "test_star[a]", "test_grid"]
     changed = affected(REFERENCE, _with("a + SCALE * (b - a)", "a - SCALE * (b - a)"))
     assert select(tests, reached, changed) == tests[:4]

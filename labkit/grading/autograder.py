@@ -63,7 +63,11 @@ fi
 python3 -m venv "$ROOT/labkit-venv"
 "$ROOT/labkit-venv/bin/python" -m pip install --no-cache-dir --upgrade pip || true
 "$ROOT/labkit-venv/bin/python" -m pip install --no-cache-dir "$SOURCE"
-cd "$SOURCE" && "$ROOT/labkit-venv/bin/python" -c "import labkit, mujoco, pytest"
+# numba's cache of labkit's compiled passes, written once into the image next to the sources:
+# without it every submission compiles them again in each grading process (about 10 s each)
+cd "$SOURCE" && "$ROOT/labkit-venv/bin/python" -c "import labkit, mujoco, pytest
+from labkit.geometry.compiled import warm_up
+warm_up()"
 """
 
 RUN_AUTOGRADER = """\

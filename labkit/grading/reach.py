@@ -129,37 +129,71 @@ def _callee(call: ast.Call) -> str | None:
     return None
 
 
-def reach(test_source: str, module_fixtures: Iterable[str]) -> dict[str, frozenset[str]]:
-    """For each test function of ``test_source`` (a graded test module), the words its code
-    holds (identifiers, attribute and keyword names, string constants) over everything of
-    its module it reaches; :data:`EVERYTHING` for a test that hands the submission module
-    (a fixture among ``module_fixtures``, or a helper's parameter it was given to) to code
-    outside its module other than the grading helpers that name the function they call."""
-    tree = ast.parse(test_source)
-    fixtures = set(module_fixtures)
-    top: dict[str, ast.AST] = {}
+def _str_key(node: ast.AST) -> str | None:
+    return node.value if isinstance(node, ast.Constant) and isinstance(node.value, str) else None
+
+
+def _module_names(tree: ast.Module):
+    """The statements binding each top-level name, the autouse fixtures, and the *tables*:
+    module-level dicts keyed by string constants (``CHECKS = {"steer": ...}``, and entries
+    added as ``CHECKS["rrt"] = ...``), entry by entry."""
+    top: dict[str, list[ast.AST]] = {}
+    tables: dict[str, dict[str, list[ast.AST]]] = {}
     autouse: list[ast.AST] = []
     for node in tree.body:
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
-            top[node.name] = node
+            top.setdefault(node.name, []).append(node)
             if _is_fixture(node)[1]:
                 autouse.append(node)
         elif isinstance(node, ast.Assign | ast.AnnAssign):
             targets = node.targets if isinstance(node, ast.Assign) else [node.target]
             for target in targets:
-                for name in ast.walk(target):
-                    if isinstance(name, ast.Name):
-                        top[name.id] = node
+                base = target.value if isinstance(target, ast.Subscript) else None
+                if isinstance(target, ast.Name):
+                    top.setdefault(target.id, []).append(node)
+                    value = node.value
+                    if isinstance(value, ast.Dict) and all(_str_key(k) for k in value.keys):
+                        tables[target.id] = {
+                            _str_key(k): [v] for k, v in zip(value.keys, value.values, strict=True)
+                        }
+                elif isinstance(base, ast.Name) and base.id in tables and _str_key(target.slice):
+                    top[base.id].append(node)
+                    tables[base.id].setdefault(_str_key(target.slice), []).append(node)
+                else:
+                    for name in ast.walk(target):
+                        if isinstance(name, ast.Name):
+                            top.setdefault(name.id, []).append(node)
+    return top, tables, autouse
 
-    def words_of(node: ast.AST) -> tuple[set[str], bool]:
+
+def reach(test_source: str, module_fixtures: Iterable[str]) -> dict[str, frozenset[str]]:
+    """For each test function of ``test_source`` (a graded test module), the words its code
+    holds (identifiers, attribute and keyword names, string constants) over everything of
+    its module it reaches; :data:`EVERYTHING` for a test that hands the submission module
+    (a fixture among ``module_fixtures``, or a helper's parameter it was given to) to code
+    outside its module other than the grading helpers that name the function they call.
+
+    A table (a module-level dict keyed by strings) that reached code only indexes
+    (``CHECKS[name]``) reaches the entries whose key is among the words, the key being a
+    name the code holds; any other use of the table (a loop over it, ``.items()``, passing
+    it on) reaches all of it."""
+    top, tables, autouse = _module_names(ast.parse(test_source))
+    fixtures = set(module_fixtures)
+
+    def words_of(node: ast.AST) -> tuple[set[str], set[str], set[str], bool]:
+        """(words, names used plainly, tables only indexed here, hands the module over)"""
         words: set[str] = set()
+        indexed: set[int] = set()
+        tables_indexed: set[str] = set()
         hands_over = False
         carriers = set(fixtures)
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
             carriers |= {a.arg for a in node.args.args} & (fixtures | {"module"})
+        names: list[ast.Name] = []
         for sub in ast.walk(node):
             if isinstance(sub, ast.Name):
                 words.add(sub.id)
+                names.append(sub)
             elif isinstance(sub, ast.Attribute):
                 words.add(sub.attr)
             elif isinstance(sub, ast.keyword) and sub.arg:
@@ -168,30 +202,53 @@ def reach(test_source: str, module_fixtures: Iterable[str]) -> dict[str, frozens
                 words.add(sub.arg)
             elif isinstance(sub, ast.Constant) and isinstance(sub.value, str):
                 words.add(sub.value)
+            if isinstance(sub, ast.Subscript) and isinstance(sub.value, ast.Name):
+                if sub.value.id in tables:
+                    indexed.add(id(sub.value))
+                    tables_indexed.add(sub.value.id)
             if isinstance(sub, ast.Call):
                 callee = _callee(sub)
                 given = [a for a in sub.args if isinstance(a, ast.Name) and a.id in carriers]
-                if given and callee not in top and callee not in _NAMING_HELPERS:
+                func = sub.func
+                in_module = callee in top or (  # an entry of a table is the module's code
+                    isinstance(func, ast.Subscript)
+                    and isinstance(func.value, ast.Name)
+                    and func.value.id in tables
+                )
+                if given and not in_module and callee not in _NAMING_HELPERS:
                     hands_over = True
-        return words, hands_over
+        plain = {n.id for n in names if id(n) not in indexed}
+        return words, plain, tables_indexed, hands_over
 
     result: dict[str, frozenset[str]] = {}
-    for name, node in top.items():
+    for name, nodes in top.items():
+        node = nodes[0]
         if not (name.startswith("test_") and isinstance(node, ast.FunctionDef)):
             continue
-        seen: set[str] = set()
+        seen: set[int] = set()
         words: set[str] = set()
+        indexed: set[str] = set()
         queue = [node, *autouse]
         everything = False
         while queue:
-            current = queue.pop()
-            if id(current) in seen:
-                continue
-            seen.add(id(current))
-            found, hands_over = words_of(current)
-            everything |= hands_over
-            words |= found
-            queue.extend(top[w] for w in found if w in top and id(top[w]) not in seen)
+            while queue:
+                current = queue.pop()
+                if id(current) in seen:
+                    continue
+                seen.add(id(current))
+                found, plain, tables_indexed, hands_over = words_of(current)
+                everything |= hands_over
+                words |= found
+                indexed |= tables_indexed
+                queue.extend(n for w in plain for n in top.get(w, ()) if id(n) not in seen)
+            queue = [
+                n
+                for table in indexed
+                for key, entries in tables[table].items()
+                if key in words
+                for n in entries
+                if id(n) not in seen
+            ]
         result[name] = EVERYTHING if everything else frozenset(words)
     return result
 
