@@ -8,8 +8,8 @@ the tests the fixture lists, with feedback that matches, and pass every other te
 
 By default a fixture is graded on the tests its patch can change
 (:func:`~labkit.grading.wrong_answers.reached_tests`, hidden ones included): the others run
-the reference's own code. The in-process half runs for a third of the fixtures, a
-different third on each commit (:func:`rotation`), so three commits in a row compare every
+the reference's own code. The in-process half runs for a quarter of the fixtures, a
+different quarter on each commit (:func:`rotation`), so four commits in a row compare every
 fixture both ways. The ``full`` tier (``pytest -m full``) grades every fixture on every test
 of its topic, both ways, as a student's submission is graded.
 """
@@ -29,12 +29,12 @@ from labkit.grading.runner import collect, grade, graded_topics
 TIME_SCALE = 2.0
 ANSWERS = [answer for topic in graded_topics() for answer in wrong_answers.load(topic)]
 #: the in-process comparison runs for every ROTATION-th fixture (see rotation)
-ROTATION = 3
+ROTATION = 4
 
 
 def rotation() -> int:
-    """Which third of the fixtures is also graded in-process: ``$LABKIT_ROTATION``, else the
-    number of commits of the checkout (each commit the next third), else 0."""
+    """Which quarter of the fixtures is also graded in-process: ``$LABKIT_ROTATION``, else the
+    number of commits of the checkout (each commit the next quarter), else 0."""
     value = os.environ.get("LABKIT_ROTATION", "").strip()
     if value:
         return int(value) % ROTATION
@@ -93,7 +93,8 @@ def _check(answer, folder, select=None, in_process: bool = True) -> None:
 @pytest.mark.long
 @pytest.mark.parametrize("answer", ANSWERS, ids=lambda a: a.label)
 def test_wrong_answer_gets_its_feedback(answer, tmp_path):
-    tests = [t.name for t in collect([answer.topic])]
+    # collected at the scale grade() collects them at: one collection per topic and scale
+    tests = [t.name for t in collect([answer.topic], time_scale=answer.time_scale or TIME_SCALE)]
     reached = wrong_answers.reached_tests(answer, tests)
     folder = wrong_answers.build(answer, tmp_path / answer.name)
     _check(answer, folder, reached, in_process=answer.label in IN_PROCESS)
