@@ -183,7 +183,7 @@ def _heuristic(points: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 
 def _check_via(trajopt, points: np.ndarray, times: np.ndarray) -> None:
-    with _graded_cubic(trajopt):
+    with _graded_with(trajopt, "cubic_coefficients"):
         result = _untouched(trajopt, "via_point_trajectory", points.copy(), times.copy())
         assert isinstance(result, PiecewisePolynomial), (
             "via_point_trajectory must return a labkit.trajopt.PiecewisePolynomial (one Polynomial "
@@ -646,41 +646,25 @@ def _grader_gram(n: int, order: int) -> np.ndarray:
     return difference.T @ difference
 
 
-# One helper per callee (not one table of them): labkit.grading.reach reads, from the
-# names a test's code holds, which exercise functions the test can reach.
-def _graded_cubic(trajopt):
-    """The block runs with the grader's cubic_coefficients where the submission's fails."""
-    return graded_with(
-        trajopt,
-        {"cubic_coefficients": lambda module: _check_cubic(module, 5, 3, 1.0)},
-        cubic_coefficients=_grader_cubic,
-    )
+GRADER = {
+    "cubic_coefficients": _grader_cubic,
+    "smoothness_matrix": lambda n: _grader_gram(n, 1),
+    "acceleration_matrix": lambda n: _grader_gram(n, 2),
+}
+CHECKS = {
+    "cubic_coefficients": lambda trajopt: _check_cubic(trajopt, 5, 3, 1.0),
+    "smoothness_matrix": lambda trajopt: _check_matrix(
+        trajopt, "smoothness_matrix", 1, "the n steps q_{k+1} − q_k"
+    ),
+    "acceleration_matrix": lambda trajopt: _check_matrix(
+        trajopt, "acceleration_matrix", 2, "the n+1 second differences"
+    ),
+}
 
 
-def _graded_smoothness(trajopt):
-    """The block runs with the grader's smoothness_matrix where the submission's fails."""
-    return graded_with(
-        trajopt,
-        {
-            "smoothness_matrix": lambda module: _check_matrix(
-                module, "smoothness_matrix", 1, "the n steps q_{k+1} − q_k"
-            )
-        },
-        smoothness_matrix=lambda n: _grader_gram(n, 1),
-    )
-
-
-def _graded_acceleration(trajopt):
-    """The block runs with the grader's acceleration_matrix where the submission's fails."""
-    return graded_with(
-        trajopt,
-        {
-            "acceleration_matrix": lambda module: _check_matrix(
-                module, "acceleration_matrix", 2, "the n+1 second differences"
-            )
-        },
-        acceleration_matrix=lambda n: _grader_gram(n, 2),
-    )
+def _graded_with(trajopt, name: str):
+    """The block runs with the grader's ``name`` where the submission's fails its check."""
+    return graded_with(trajopt, {name: CHECKS[name]}, **{name: GRADER[name]})
 
 
 @pytest.mark.points(2)
@@ -745,7 +729,7 @@ def _check_valid(function: str, problem, knots: np.ndarray, label: str) -> None:
 def _check_chomp(trajopt, name, start: str) -> None:
     from labkit.trajopt import TrajectoryObjective
 
-    with _graded_smoothness(trajopt):
+    with _graded_with(trajopt, "smoothness_matrix"):
         problem, costs = _franka(name)
         initial = _initial(name, start)
         result = _untouched(trajopt, "chomp", problem, initial.copy(), iterations=60, costs=costs)
@@ -763,7 +747,7 @@ def _check_chomp(trajopt, name, start: str) -> None:
 @pytest.mark.time_limit(30)
 def test_chomp_smoothest_step(trajopt):
     """chomp's covariant step: without obstacles one step reaches the smoothest trajectory"""
-    with _graded_smoothness(trajopt):
+    with _graded_with(trajopt, "smoothness_matrix"):
         problem, costs = _franka("table_clutter")
         initial = _initial("table_clutter", "straight")
         result = _untouched(
@@ -807,7 +791,7 @@ def test_chomp_other_problems(trajopt):
 def _check_stomp(trajopt, name, start: str, seed: int) -> None:
     from labkit.trajopt import TrajectoryObjective, smoothness
 
-    with _graded_acceleration(trajopt):
+    with _graded_with(trajopt, "acceleration_matrix"):
         problem, costs = _franka(name)
         initial = _initial(name, start)
         result = _untouched(
@@ -988,7 +972,7 @@ _STOMP_SLIPS = {
 def _check_stomp_rule(trajopt, seed: int, iterations: int, **options) -> None:
     from labkit.trajopt import TrajectoryObjective
 
-    with _graded_acceleration(trajopt):
+    with _graded_with(trajopt, "acceleration_matrix"):
         problem, costs = _franka("table_clutter")
         initial = _initial("table_clutter", "straight")
         rollouts = options.get("rollouts", 10)
