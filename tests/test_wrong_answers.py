@@ -59,6 +59,10 @@ def test_every_topic_has_ten_wrong_answers():
     assert all(count >= 10 for count in counts.values()), counts
 
 
+def _scale(answer) -> float:
+    return answer.time_scale or TIME_SCALE
+
+
 def _check(answer, folder, select=None, in_process: bool = True) -> None:
     modes = (("isolated", True), ("in-process", False))[: 2 if in_process else 1]
     reports = {
@@ -67,7 +71,7 @@ def _check(answer, folder, select=None, in_process: bool = True) -> None:
             [answer.topic],
             isolate=isolate,
             processes=1,
-            time_scale=answer.time_scale or TIME_SCALE,
+            time_scale=_scale(answer),
             select=select,
         )
         for mode, isolate in modes
@@ -94,7 +98,7 @@ def _check(answer, folder, select=None, in_process: bool = True) -> None:
 @pytest.mark.parametrize("answer", ANSWERS, ids=lambda a: a.label)
 def test_wrong_answer_gets_its_feedback(answer, tmp_path):
     # collected at the scale grade() collects them at: one collection per topic and scale
-    tests = [t.name for t in collect([answer.topic], time_scale=answer.time_scale or TIME_SCALE)]
+    tests = [t.name for t in collect([answer.topic], time_scale=_scale(answer))]
     reached = wrong_answers.reached_tests(answer, tests)
     folder = wrong_answers.build(answer, tmp_path / answer.name)
     _check(answer, folder, reached, in_process=answer.label in IN_PROCESS)

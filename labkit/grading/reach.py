@@ -40,7 +40,7 @@ __all__ = ["EVERYTHING", "affected", "graded_reach", "reach", "select"]
 #: what :func:`reach` gives a test that hands the submission module to other code
 EVERYTHING = frozenset({"*"})
 #: the grading helpers that take the submission module and name its functions in the call
-_NAMING_HELPERS = frozenset({"getattr", "graded_with", "untouched", "_untouched"})
+_NAMING_HELPERS = frozenset({"getattr", "graded_with", "untouched"})
 
 
 # ------------------------------------------------------------------ the submission side

@@ -75,8 +75,8 @@ def _parse(topic: str, path: Path) -> WrongAnswer:
     expect: dict[str, str] = {}
     inside, scale = False, None
     for line in lines[1:]:
-        if not inside and _TIME_SCALE.match(line):
-            scale = float(_TIME_SCALE.match(line)["scale"])
+        if not inside and (found := _TIME_SCALE.match(line)):
+            scale = float(found["scale"])
             continue
         if line.strip().lower() == "expect:":
             inside = True
