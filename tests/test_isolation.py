@@ -247,6 +247,19 @@ def session(tmp_path):
         "    return lambda x: k * x\n"
         "def read(counter):\n"
         "    return counter.count\n"
+        "def move(arm, q):\n"
+        "    arm.set_q(q)\n"
+        "def where(arm):\n"
+        "    return arm.data.qpos[:7].copy()\n"
+        "KEPT = []\n"
+        "def keep(thing):\n"
+        "    KEPT.append(thing)\n"
+        "    return list(thing.pos)\n"
+        "def is_kept(things):\n"
+        "    return [thing is KEPT[0] for thing in things]\n"
+        "def pause(seconds):\n"
+        "    import time\n"
+        "    time.sleep(seconds)\n"
     )
     session = isolation.Session(str(tmp_path), memory_limit=MEMORY_MB * 2**20)
     yield session
@@ -336,6 +349,65 @@ def test_functions_are_called_back_and_robots_cached(session):
     arm.set_q(arm.home)
     assert np.array_equal(probe.arm_state(arm)[0], arm.home)  # the cached copy gets the new state
     assert len(session.worker.robots) == 1
+
+
+def test_a_robot_keeps_what_a_call_did_to_it(session):
+    """A call that moves a robot leaves the grader's copy and the worker's in the new state:
+    the next call sees it there, as in-process (the worker once put its copy back)."""
+    probe = session.module("probe")
+    arm = labkit.load_arm("empty")
+    moved = arm.home + 0.1
+    assert probe.move(arm, moved) is None
+    assert np.array_equal(arm.q, moved)  # the effect came back to the grader's copy
+    assert np.array_equal(probe.where(arm), moved)  # and the worker's copy kept it
+    arm.set_q(arm.home)  # a change of the grader's own reaches the worker
+    assert np.array_equal(probe.where(arm), arm.home)
+
+
+def test_a_send_once_object_crosses_once(session, monkeypatch):
+    """An object whose class sets ``_send_once`` is pickled for the worker once; later calls
+    send its token, the worker's copy is the same object, and it is dropped with the grader's."""
+    import gc
+
+    from labkit.grading import calls
+
+    monkeypatch.setattr(labkit.Sphere, "_send_once", True, raising=False)
+    monkeypatch.delitem(calls._kinds, labkit.Sphere, raising=False)  # the kind is cached per type
+    probe = session.module("probe")
+    ball = labkit.Sphere((0.1, 0.2, 0.3), 0.05, name="ball")
+    assert probe.keep(ball) == [0.1, 0.2, 0.3]
+    assert calls.robot_token(ball) in session.worker.once
+    assert probe.is_kept([ball, ball]) == [True, True]  # one copy in the worker, not three
+    other = labkit.Sphere((0.1, 0.2, 0.3), 0.05, name="ball")
+    assert probe.is_kept([other]) == [False]  # an equal object is another object
+    del ball, other
+    gc.collect()
+    probe.echo(0)  # the next request tells the worker what the grader dropped
+    assert not session.worker.once and not session.worker.forgotten
+    monkeypatch.undo()
+    calls._kinds.pop(labkit.Sphere, None)
+
+
+@pytest.mark.skipif(
+    not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+    reason="needs Linux and two cores",
+)
+def test_the_worker_answers_on_the_graders_core(session, monkeypatch):
+    """While the grader waits, its worker runs on the grader's core (a pipe's wake-up costs
+    less there); a call that takes longer than SHARED_CORE_LIMIT lets it run anywhere."""
+    from labkit.grading import sandbox
+
+    probe = session.module("probe")
+    monkeypatch.setattr(sandbox, "_held", {"core": None, "since": 0.0, "freed": -1.0})
+    try:
+        session.worker.share_core()  # what a request does first (its answer may come late)
+        worker = os.sched_getaffinity(session.worker.proc.pid)
+        assert len(worker) == 1 and worker == os.sched_getaffinity(0)
+        probe.pause(20 * sandbox.SHARED_CORE_LIMIT)
+        assert os.sched_getaffinity(session.worker.proc.pid) == sandbox._ALL_CORES
+    finally:
+        sandbox.release_core()
+    assert os.sched_getaffinity(0) == sandbox._ALL_CORES
 
 
 def test_a_killed_worker_is_replaced(session):

@@ -2,16 +2,18 @@
 """Every typical wrong answer gets the feedback written for it, isolated and in-process alike.
 
 The wrong answers are patches of the reference in ``tests/fixtures/wrong/<topic>/``
-(see :mod:`labkit.grading.wrong_answers`). Each is graded twice: in the student worker
-(how students are graded) and in-process (``LABKIT_ISOLATION=0``). Both must fail exactly
-the tests the fixture lists, with feedback that matches, and pass every other test.
+(see :mod:`labkit.grading.wrong_answers`). Graded in the student worker (how students are
+graded) and in-process (``LABKIT_ISOLATION=0``), a fixture must fail exactly the tests it
+lists, with feedback that matches, and pass every other test, with the same verdicts both ways.
 
 By default a fixture is graded on the tests its patch can change
 (:func:`~labkit.grading.wrong_answers.reached_tests`, hidden ones included): the others run
-the reference's own code. The in-process half runs for a quarter of the fixtures, a
-different quarter on each commit (:func:`rotation`), so four commits in a row compare every
-fixture both ways. The ``full`` tier (``pytest -m full``) grades every fixture on every test
-of its topic, both ways, as a student's submission is graded.
+the reference's own code. It is graded in-process on all of them and isolated on the ones it
+expects to fail (the feedback a student reads), and a quarter of the fixtures, a different
+quarter on each commit (:func:`rotation`), isolated on all of them as well: four commits in a
+row grade every fixture both ways on every test it reaches. The ``full`` tier (``pytest -m
+full``) grades every fixture on every test of its topic, both ways, as a student's submission
+is graded.
 """
 
 from __future__ import annotations
@@ -27,14 +29,16 @@ from labkit.grading.runner import collect, grade, graded_topics
 #: time limits are stretched here: the suite grades two fixtures at once on two cores, each
 #: next to a student worker, and a correct function must never race its limit
 TIME_SCALE = 2.0
+MODES = ("isolated", "in-process")
 ANSWERS = [answer for topic in graded_topics() for answer in wrong_answers.load(topic)]
-#: the in-process comparison runs for every ROTATION-th fixture (see rotation)
+#: every ROTATION-th fixture is graded both ways on every test it reaches (see rotation)
 ROTATION = 4
 
 
 def rotation() -> int:
-    """Which quarter of the fixtures is also graded in-process: ``$LABKIT_ROTATION``, else the
-    number of commits of the checkout (each commit the next quarter), else 0."""
+    """Which quarter of the fixtures is graded both ways on every test it reaches:
+    ``$LABKIT_ROTATION``, else the number of commits of the checkout (each commit the next
+    quarter), else 0."""
     value = os.environ.get("LABKIT_ROTATION", "").strip()
     if value:
         return int(value) % ROTATION
@@ -51,7 +55,7 @@ def rotation() -> int:
     return int(count) % ROTATION if count.isdigit() else 0
 
 
-IN_PROCESS = {a.label for i, a in enumerate(ANSWERS) if i % ROTATION == rotation()}
+BOTH_WAYS = {a.label for i, a in enumerate(ANSWERS) if i % ROTATION == rotation()}
 
 
 def test_every_topic_has_ten_wrong_answers():
@@ -63,18 +67,21 @@ def _scale(answer) -> float:
     return answer.time_scale or TIME_SCALE
 
 
-def _check(answer, folder, select=None, in_process: bool = True) -> None:
-    modes = (("isolated", True), ("in-process", False))[: 2 if in_process else 1]
+def _check(answer, folder, selections: dict[str, list[str] | None]) -> None:
+    """Grade ``answer`` (built in ``folder``) in each mode of ``selections`` ("isolated",
+    "in-process") on the tests it names (None: all); every report must be as the fixture
+    expects, and the verdicts of the tests graded both ways must agree."""
     reports = {
         mode: grade(
             folder,
             [answer.topic],
-            isolate=isolate,
+            isolate=mode == "isolated",
             processes=1,
             time_scale=_scale(answer),
-            select=select,
+            select=names,
         )
-        for mode, isolate in modes
+        for mode, names in selections.items()
+        if names is None or names
     }
     problems = [
         f"[{mode}] {problem}"
@@ -91,7 +98,8 @@ def _check(answer, folder, select=None, in_process: bool = True) -> None:
     )
     assert not problems, "\n".join(problems) + logs
     verdicts = [{r.test.name: r.passed for r in report.results} for report in reports.values()]
-    assert all(v == verdicts[0] for v in verdicts)
+    both = set.intersection(*(set(v) for v in verdicts))
+    assert all({n: v[n] for n in both} == {n: verdicts[0][n] for n in both} for v in verdicts)
 
 
 @pytest.mark.long
@@ -100,12 +108,14 @@ def test_wrong_answer_gets_its_feedback(answer, tmp_path):
     # collected at the scale grade() collects them at: one collection per topic and scale
     tests = [t.name for t in collect([answer.topic], time_scale=_scale(answer))]
     reached = wrong_answers.reached_tests(answer, tests)
+    failing = [name for name in reached if name.partition("[")[0] in answer.expect]
     folder = wrong_answers.build(answer, tmp_path / answer.name)
-    _check(answer, folder, reached, in_process=answer.label in IN_PROCESS)
+    isolated = reached if answer.label in BOTH_WAYS else failing
+    _check(answer, folder, {"in-process": reached, "isolated": isolated})
 
 
 @pytest.mark.full
 @pytest.mark.long
 @pytest.mark.parametrize("answer", ANSWERS, ids=lambda a: a.label)
 def test_wrong_answer_on_every_test_both_ways(answer, tmp_path):
-    _check(answer, wrong_answers.build(answer, tmp_path / answer.name))
+    _check(answer, wrong_answers.build(answer, tmp_path / answer.name), dict.fromkeys(MODES))

@@ -4,6 +4,9 @@ Functions the graded test passes (lambdas, closures, bound methods) are not
 sent: the worker gets a number by which it calls them back. Robots — any
 object whose class sets ``_compact_pickle`` (see :mod:`labkit.robots._pickle`)
 — are sent once per worker as their load recipe and then only as their state.
+Objects whose class sets ``_send_once = True`` (values that do not change once built, such
+as a trajectory programme with its CasADi functions: 16 MB a pickle) are sent once per
+worker and then only as their token; the worker keeps its copy while the grader's lives.
 Arrays, numbers, strings and robots take a fast path (the C pickler). The
 grader knows no topic's classes: robots and return types bring their own
 protocol.
@@ -75,6 +78,8 @@ def _forwarded(obj) -> bool:
 def _kind(cls: type) -> str:
     if getattr(cls, "_compact_pickle", False) is True:
         return "robot"
+    if getattr(cls, "_send_once", False) is True:
+        return "once"
     if issubclass(cls, RemoteObject):
         return "remote"
     if (
@@ -135,6 +140,8 @@ class _Pickler(pickle.Pickler):
             return None
         if kind == "robot":
             return self.call.robot(obj)
+        if kind == "once":
+            return self.call.once(obj)
         if kind == "remote":
             return ("object", obj._check(self.call.worker))
         if _forwarded(obj):
@@ -142,15 +149,21 @@ class _Pickler(pickle.Pickler):
         return None
 
 
-_robot_tokens: weakref.WeakKeyDictionary[Any, int] = weakref.WeakKeyDictionary()
+#: id of a robot or send-once object → (a weak reference to it, its token); by identity, not
+#: equality (two equal frozen dataclasses are two objects)
+_tokens: dict[int, tuple[weakref.ref, int]] = {}
 _next_token = iter(range(1, 2**62))
 
 
 def robot_token(robot) -> int:
-    """A number that stands for ``robot`` as long as it lives (the worker's cache key)."""
-    token = _robot_tokens.get(robot)
-    if token is None:
-        token = _robot_tokens[robot] = next(_next_token)
+    """A number that stands for ``robot`` (or a send-once object) as long as it lives (the
+    worker's cache key)."""
+    key = id(robot)
+    entry = _tokens.get(key)
+    if entry is not None and entry[0]() is robot:
+        return entry[1]
+    token = next(_next_token)
+    _tokens[key] = (weakref.ref(robot, lambda _, key=key: _tokens.pop(key, None)), token)
     return token
 
 
@@ -162,6 +175,8 @@ class Call:
         self.callback_error: BaseException | None = None
         #: whether a robot's extra attributes must be sent (they need the full pickler)
         self.extras_sent = False
+        #: ids of the send-once objects being pickled by value now (in their first reference)
+        self._inlining: set[int] = set()
 
     def dumps(self, value) -> bytes:
         buffer = io.BytesIO()
@@ -235,6 +250,20 @@ class Call:
             self.worker.states[token] = state
             saved = {**state, "vector": state["vector"].tobytes()}  # bytes pickle faster
         return ("robot", token, build, saved, extras)
+
+    def once(self, obj):
+        """The persistent id of a send-once object: its token and, the first time this worker
+        gets it, the object itself (pickled by value inside the id); None while that value is
+        being pickled (the object's own reference is then the value)."""
+        if id(obj) in self._inlining:
+            return None
+        token = robot_token(obj)
+        if token in self.worker.once:
+            return ("once", token, None)
+        self.worker.once.add(token)
+        weakref.finalize(obj, self.worker.forgotten.append, token)  # the worker drops it
+        self._inlining.add(id(obj))
+        return ("once", token, obj)
 
     def answer_callback(self, header: dict, blobs: list[bytes]) -> None:
         ident = header.get("id")

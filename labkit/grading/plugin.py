@@ -31,6 +31,7 @@ pytest-timeout's ``signal`` method, which uses the same signal.
 
 from __future__ import annotations
 
+import gc
 import os
 import random
 import signal
@@ -227,6 +228,12 @@ class _Grading:
     def pytest_collection_finish(self, session: pytest.Session) -> None:
         if self.writer is None:
             return
+        # What is loaded by now (pytest, the libraries, the graded tests) lives for the whole
+        # run: the collector need not walk it again and again. Measured on two whole-body
+        # closed loops, 6,000 calls into the worker: 5.96 s → 4.27 s with this and the
+        # worker's own freeze (labkit.grading.worker.main).
+        gc.collect()
+        gc.freeze()
         for item in session.items:
             info = graded_info(item)
             if info is None:

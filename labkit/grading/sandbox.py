@@ -13,6 +13,7 @@ import ctypes
 import functools
 import json
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -33,6 +34,7 @@ __all__ = [
     "Staging",
     "WorkerProcess",
     "protect_process",
+    "release_core",
     "site_folders",
     "worker_user",
 ]
@@ -145,6 +147,47 @@ def protect_process() -> None:
         pass
 
 
+@functools.lru_cache(maxsize=1)
+def _current_cpu():
+    """``sched_getcpu`` (Linux, glibc), or None where there is none."""
+    if not (sys.platform.startswith("linux") and hasattr(os, "sched_setaffinity")):
+        return None
+    try:
+        function = ctypes.CDLL(None, use_errno=True).sched_getcpu
+    except (OSError, AttributeError):
+        return None
+    function.restype = ctypes.c_int
+    return function
+
+
+#: how long (s) the grader and its worker stay on one core before the scheduler may move them
+SHARED_CORE_PERIOD = 0.2
+#: how long (s) they then run on any core, for the scheduler to spread the load again
+FREE_CORE_PERIOD = 0.01
+#: a call that has not answered within this long (s) lets its worker run on any core again
+SHARED_CORE_LIMIT = 0.005
+#: the cores this process may run on (taken at import, before any hold)
+_ALL_CORES = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
+#: this process's hold on one core: the core (None: any), since when, freed when
+_held = {"core": None, "since": 0.0, "freed": -1.0}
+
+
+def _set_cores(pid: int, cores) -> bool:
+    try:
+        os.sched_setaffinity(pid, cores)
+    except OSError:
+        return False
+    return True
+
+
+def release_core() -> None:
+    """Let this process run on any core again (a grading session's end: see
+    :meth:`WorkerProcess.share_core`)."""
+    if _held["core"] is not None:
+        _set_cores(0, _ALL_CORES)
+        _held.update(core=None, freed=time.monotonic())
+
+
 # ---------------------------------------------------------------- worker
 class WorkerProcess:
     """One worker process, its two pipes and the tail of its output."""
@@ -201,13 +244,17 @@ class WorkerProcess:
         self.robots: dict[int, dict[str, int]] = {}
         #: the state each robot was last sent with
         self.states: dict[int, dict] = {}
-        #: tokens of robots that no longer exist here (the worker is told with the next request)
+        #: tokens of the send-once objects this worker holds
+        self.once: set[int] = set()
+        #: tokens of robots (and send-once objects) that no longer exist here (the worker is told with the next request)
         self.forgotten: list[int] = []
         #: the grader's functions this worker may call back, by number (kept alive here)
         self.callbacks: list = []
         self._callback_ids: dict[int, int] = {}
         #: counts the times the numbers were given anew (a number held before then is stale)
         self.callback_generation = 0
+        #: the core the worker is held to (None: any core; see share_core)
+        self._core: int | None = None
 
     @property
     def total(self) -> int:
@@ -224,6 +271,7 @@ class WorkerProcess:
                 self.callback_generation += 1
                 self.robots.clear()
                 self.states.clear()
+                self.once.clear()  # a copy sent before may hold a stale number
             ident = len(self.callbacks)
             self.callbacks.append(function)
             self._callback_ids[id(function)] = ident
@@ -235,6 +283,42 @@ class WorkerProcess:
 
     def send(self, payload: bytes) -> None:
         wire.write_pickled(self.requests, payload)
+
+    def share_core(self) -> None:
+        """Before a request: run the grader and the worker on one core. The grader waits while
+        the worker answers, so the two take turns, and a pipe's wake-up on the same core takes
+        7–9 µs against 47–63 µs across cores (measured on the 2-core CI machine, where a call
+        with six callbacks then took 432 µs instead of 713–1012). The hold lasts
+        :data:`SHARED_CORE_PERIOD`; then both run on any core for :data:`FREE_CORE_PERIOD`,
+        so that the scheduler can move them where the load is lowest before the next hold
+        (two graders held to one core part again). Linux only; elsewhere nothing happens."""
+        getcpu = _current_cpu()
+        if getcpu is None or self.dead:
+            return
+        now = time.monotonic()
+        if _held["core"] is not None and now - _held["since"] >= SHARED_CORE_PERIOD:
+            _set_cores(0, _ALL_CORES)
+            _held.update(core=None, freed=now)
+        if _held["core"] is None:
+            if now - _held["freed"] < FREE_CORE_PERIOD:
+                if self._core is not None and _set_cores(self.proc.pid, _ALL_CORES):
+                    self._core = None
+                return
+            core = getcpu()
+            if core < 0 or not _set_cores(0, {core}):
+                return
+            _held.update(core=core, since=now)
+        if self._core != _held["core"] and _set_cores(self.proc.pid, {_held["core"]}):
+            self._core = _held["core"]
+
+    def wait_answer(self) -> None:
+        """After a request: wait up to :data:`SHARED_CORE_LIMIT` for the answer; past that, the
+        worker may run on any core (a long computation is not kept to one)."""
+        if self._core is None or self.reader.pending():
+            return
+        ready, _, _ = select.select([self.replies], [], [], SHARED_CORE_LIMIT)
+        if not ready and _set_cores(self.proc.pid, _ALL_CORES):
+            self._core = None
 
     def receive(self) -> tuple[dict, list[bytes]]:
         if not self.ready:

@@ -22,7 +22,7 @@ from labkit.grading import wire
 from labkit.grading.calls import Call, robot_token
 from labkit.grading.feedback import StudentException, TimeLimitExceeded, Where, describe_exit
 from labkit.grading.proxies import ProxyModule, RemoteObject
-from labkit.grading.sandbox import DEFAULT_MEMORY_LIMIT, Staging, WorkerProcess
+from labkit.grading.sandbox import DEFAULT_MEMORY_LIMIT, Staging, WorkerProcess, release_core
 from labkit.robots import _pickle as _robot_pickle
 from labkit.submission import ROOT, GraderInterrupt, SubmissionError, topics
 
@@ -190,6 +190,7 @@ class Session:
         if self.worker is not None:
             self.worker.close()
             self.worker = None
+        release_core()
         if self.staging is not None:
             self.staging.remove()
             self.staging = None
@@ -236,6 +237,7 @@ class Session:
                 substitutions = self._substitute_messages(worker, call)
         except (pickle.PicklingError, TypeError, AttributeError) as error:
             worker.robots.clear()  # what was marked as sent was not sent
+            worker.once.clear()
             worker.states.clear()
             worker.kill()
             raise TypeError(
@@ -249,13 +251,16 @@ class Session:
                 for token in tokens:
                     worker.robots.pop(token, None)
                     worker.states.pop(token, None)
+                    worker.once.discard(token)
                 worker.send(pickle.dumps(("forget", tokens)))
             if self._seed is not None and not self._seed_sent:
                 worker.send(pickle.dumps(("seed", self._seed)))
                 self._seed_sent = True
             for message in substitutions:
                 worker.send(message)
+            worker.share_core()
             worker.send(payload)
+            worker.wait_answer()
             while True:
                 try:
                     header, blobs = worker.receive()
@@ -369,6 +374,8 @@ class Session:
                 try:
                     _robot_pickle.apply_state(target, state)
                 except ValueError:
+                    if self.worker is not None:  # the worker's copy changed: send it anew
+                        self.worker.states.pop(robot_token(target), None)
                     raise wire.WireError("a robot state that does not fit the robot") from None
                 if self.worker is not None:  # the worker's copy holds this state already
                     self.worker.states[robot_token(target)] = state

@@ -74,6 +74,10 @@ class FrameReader:
         self.fd = fd
         self._buffer = bytearray()
 
+    def pending(self) -> bool:
+        """Whether bytes already read wait in the buffer."""
+        return bool(self._buffer)
+
     def read_exact(self, size: int) -> bytes:
         """``size`` bytes; ``EOFError`` if the pipe closes first."""
         while len(self._buffer) < size:

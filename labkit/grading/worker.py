@@ -32,7 +32,9 @@ directory (:mod:`faulthandler`, which works in the middle of a C call too): the 
 for it when a time limit is reached, to say where the code was.
 
 Robots (any class with ``_compact_pickle``: the arm, the quadruped) arrive as a
-cache token plus their state; the worker keeps one copy per token.
+cache token plus their state; the worker keeps one copy per token. Send-once objects (a
+class with ``_send_once``) arrive by value with their token the first time, then as the
+token alone.
 """
 
 from __future__ import annotations
@@ -141,6 +143,12 @@ class _Unpickler(pickle.Unpickler):
             return self.worker.robot(*pid[1:])
         if kind == "object":
             return self.worker.objects[pid[1]]
+        if kind == "once":
+            _, token, value = pid
+            if value is None:
+                return self.worker.once[token]
+            self.worker.once[token] = value
+            return value
         raise pickle.UnpicklingError(f"unknown persistent id {kind!r}")
 
 
@@ -153,6 +161,10 @@ class _Worker:
         self.modules: dict[str, types.ModuleType] = {}
         self.robots: dict[int, Any] = {}
         self.states: dict[int, dict] = {}
+        #: the token of each robot copy, by the copy's id
+        self.tokens: dict[int, int] = {}
+        #: send-once objects of the grader's, by token
+        self.once: dict[int, Any] = {}
         #: objects of the submission the grader holds handles to, by number
         self.objects: list[Any] = []
         #: per topic, the submission's own functions that the grader's versions replace now
@@ -203,9 +215,10 @@ class _Worker:
             saved = {**saved, "vector": np.frombuffer(saved["vector"], dtype=float).copy()}
         if build is not None:
             cls, recipe, model = build
-            self.robots[token] = _robot_pickle.rebuild(cls, recipe, model, saved, added)
+            robot = self.robots[token] = _robot_pickle.rebuild(cls, recipe, model, saved, added)
+            self.tokens[id(robot)] = token
             self.states[token] = saved
-            return self.robots[token]
+            return robot
         robot = self.robots[token]
         target = saved if saved is not None else self.states[token]
         # the copy is reset to the grader's state unless it still holds it (saves mj_forward)
@@ -300,7 +313,7 @@ class _Worker:
         the new contents of every array argument it changed in place and the state of every
         robot it changed, so that the grader's copies end up as they would in-process.
         """
-        before = _snapshot(args, kwargs) if effects else None
+        before = self.snapshot(args, kwargs) if effects else None
         try:
             value = target()(*args, **kwargs)
         except BaseException as error:  # noqa: BLE001 - every student error is reported
@@ -316,10 +329,54 @@ class _Worker:
         blobs: list[bytes] = []
         if value:
             fields["value"] = encode_value(value[0], blobs, hook=self.handle_of)
-        changed = _effects(before, args, kwargs) if before is not None else []
+        changed = self.effects(before, args, kwargs) if before is not None else []
         if changed:
             fields["effects"] = encode_value(changed, blobs)
         write_message(self.replies, {"kind": kind, **fields}, blobs)
+
+    def snapshot(self, args: tuple, kwargs: dict) -> dict:
+        """What the call may change, by slot: the bytes of each numeric array argument, and
+        the state of each robot argument (a robot of the grader's holds the state it was sent)."""
+        import numpy as np
+
+        from labkit.robots import _pickle as _robot_pickle
+
+        saved = {}
+        for slot, value in _slots(args, kwargs):
+            if type(value) is np.ndarray and value.dtype.kind in "biufc":
+                saved[slot] = (value.shape, value.dtype, value.tobytes())
+            elif _robot_pickle.is_robot(value):
+                token = self.tokens.get(id(value))
+                known = self.states.get(token) if self.robots.get(token) is value else None
+                saved[slot] = (token, known or _robot_pickle.state(value))
+        return saved
+
+    def effects(self, before: dict, args: tuple, kwargs: dict) -> list:
+        """``[[slot, "array", new contents] | [slot, "robot", vector, time, timestep], ...]``
+        for the arguments the call changed (a slot is a position or a keyword); a robot of the
+        grader's that changed keeps its new state as the one the grader holds (the grader
+        applies the same), so that the next call does not reset it."""
+        import numpy as np
+
+        from labkit.robots import _pickle as _robot_pickle
+
+        changed = []
+        for slot, value in _slots(args, kwargs):
+            old = before.get(slot)
+            if old is None:
+                continue
+            if type(value) is np.ndarray:
+                shape, dtype, data = old
+                if value.shape == shape and value.dtype == dtype and value.tobytes() != data:
+                    changed.append([slot, "array", value])
+            elif _robot_pickle.is_robot(value):
+                token, state = old
+                now = _robot_pickle.state(value)
+                if not _robot_pickle.same_state(now, state):
+                    changed.append([slot, "robot", now["vector"], now["time"], now["timestep"]])
+                    if token is not None and self.robots.get(token) is value:
+                        self.states[token] = now
+        return changed
 
     def error_fields(self, error: BaseException) -> dict:
         from labkit.grading.feedback import with_line_numbers
@@ -411,10 +468,12 @@ class _Worker:
             random.seed(request[1])
         elif request[0] == "substitute":  # the grader's versions of exercise functions (no answer)
             self.substitute(*request[1:])
-        elif request[0] == "forget":  # robots the grader no longer has
+        elif request[0] == "forget":  # robots and send-once objects the grader no longer has
             for token in request[1]:
-                self.robots.pop(token, None)
+                robot = self.robots.pop(token, None)
+                self.tokens.pop(id(robot), None)
                 self.states.pop(token, None)
+                self.once.pop(token, None)
         elif request[0] == "exit":
             sys.exit(0)
 
@@ -438,47 +497,6 @@ def _refuser(message: str):
 def _slots(args: tuple, kwargs: dict):
     yield from enumerate(args)
     yield from kwargs.items()
-
-
-def _snapshot(args: tuple, kwargs: dict) -> dict:
-    """Copies of the array arguments and the states of the robot arguments, by slot."""
-    import numpy as np
-
-    from labkit.robots import _pickle as _robot_pickle
-
-    saved = {}
-    for slot, value in _slots(args, kwargs):
-        if type(value) is np.ndarray and value.dtype.kind in "biufc":
-            saved[slot] = value.copy()
-        elif _robot_pickle.is_robot(value):
-            saved[slot] = _robot_pickle.state(value)
-    return saved
-
-
-def _effects(before: dict, args: tuple, kwargs: dict) -> list:
-    """``[[slot, "array", new contents] | [slot, "robot", vector, time, timestep], ...]`` for
-    the arguments the call changed (a slot is a position or a keyword)."""
-    import numpy as np
-
-    from labkit.robots import _pickle as _robot_pickle
-
-    changed = []
-    for slot, value in _slots(args, kwargs):
-        old = before.get(slot)
-        if old is None:
-            continue
-        if type(value) is np.ndarray:
-            if (
-                value.shape == old.shape
-                and value.dtype == old.dtype
-                and not np.array_equal(value, old, equal_nan=value.dtype.kind in "fc")
-            ):
-                changed.append([slot, "array", value])
-        elif isinstance(old, dict):
-            now = _robot_pickle.state(value)
-            if not _robot_pickle.same_state(now, old):
-                changed.append([slot, "robot", now["vector"], now["time"], now["timestep"]])
-    return changed
 
 
 def _parameters(function) -> list[list] | None:
@@ -527,4 +545,9 @@ def main(config: dict) -> None:
     sys.meta_path.insert(0, _GraderModules())  # from here on, the submission's imports
     worker = _Worker(config)
     submission._resolver = worker.module  # labkit.exercise() inside the submission
+    # numpy and labkit live as long as the worker: the collector need not walk them on every
+    # collection (a closed loop makes thousands of calls; see labkit.grading.plugin)
+    import gc
+
+    gc.freeze()
     worker.serve()

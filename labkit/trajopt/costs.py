@@ -129,6 +129,10 @@ class ObstacleCost:
     :meth:`gradient`, :meth:`per_knot`, :meth:`configuration_cost` (``C(q)`` of a batch).
     """
 
+    #: a value once built (its mapped functions are a cache): a student worker gets it once
+    #: (pickled with the mapped functions a test's calls made, 16 MB; then by token)
+    _send_once = True
+
     def __init__(
         self,
         problem: TrajectoryProblem,

@@ -274,6 +274,10 @@ class TrajectoryProgram:
     where HiGHS took 117 ms CPU, to the same minimum.
     """
 
+    #: a value once built (its buffers are a cache): a student worker gets it once (26 MB
+    #: pickled for table_clutter, 0.2 s to pickle and 0.3 s to unpickle; then by token)
+    _send_once = True
+
     def __init__(
         self,
         problem: TrajectoryProblem,
