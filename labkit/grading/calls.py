@@ -22,7 +22,6 @@ import sys
 import sysconfig
 import types
 import weakref
-from typing import Any
 
 import numpy as np
 
