@@ -13,7 +13,10 @@ memory, flooding its output — can touch how the grader scores.
   the grader. Robots (any class with ``_compact_pickle``: the arm, the
   quadruped) are sent once per worker and from then on only as their state
   (``labkit.robots._pickle``), so a call with an arm costs well under a
-  millisecond.
+  millisecond. Objects of a class with ``_send_once`` (values that do not
+  change once built: CHOMP's obstacle cost, SCP's programme) are sent once per
+  worker and then by token. While the worker answers, it and the grader share
+  one core (:meth:`~labkit.grading.sandbox.WorkerProcess.share_core`).
 - **Results** come back in the safe encoding of :mod:`labkit.grading.wire`
   (plain values and numeric arrays, never pickle). So do side effects on the
   arguments: the new contents of array arguments changed in place and the new
