@@ -246,7 +246,8 @@ class WorkerProcess:
         self.states: dict[int, dict] = {}
         #: tokens of the send-once objects this worker holds
         self.once: set[int] = set()
-        #: tokens of robots (and send-once objects) that no longer exist here (the worker is told with the next request)
+        #: tokens of robots (and send-once objects) that no longer exist here (the worker is
+        #: told with the next request)
         self.forgotten: list[int] = []
         #: the grader's functions this worker may call back, by number (kept alive here)
         self.callbacks: list = []

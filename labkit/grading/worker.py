@@ -347,7 +347,9 @@ class _Worker:
                 saved[slot] = (value.shape, value.dtype, value.tobytes())
             elif _robot_pickle.is_robot(value):
                 token = self.tokens.get(id(value))
-                known = self.states.get(token) if self.robots.get(token) is value else None
+                if self.robots.get(token) is not value:
+                    token = None  # not a copy of the grader's robot
+                known = self.states.get(token) if token is not None else None
                 saved[slot] = (token, known or _robot_pickle.state(value))
         return saved
 
@@ -374,7 +376,7 @@ class _Worker:
                 now = _robot_pickle.state(value)
                 if not _robot_pickle.same_state(now, state):
                     changed.append([slot, "robot", now["vector"], now["time"], now["timestep"]])
-                    if token is not None and self.robots.get(token) is value:
+                    if token is not None:
                         self.states[token] = now
         return changed
 

@@ -1060,19 +1060,10 @@ def test_stomp_other_problems(trajopt):
 # ------------------------------------------------------------ SCP
 @functools.cache
 def _program(name, role: str = "sent"):
-    """The programme of ``name``: ``"sent"`` to the student's scp (one per problem, which the
-    grader never evaluates: evaluating fills it with CasADi buffers that cannot be pickled; a
-    worker gets it once, 26 MB), ``"grader"`` a new one for the grader's own merits and
-    violations."""
-    from labkit.trajopt import TrajectoryProgram
-
-    if role == "sent":
-        return _sent_program(name)
-    return TrajectoryProgram(_franka(name)[0])
-
-
-@functools.cache
-def _sent_program(name):
+    """The programme of ``name``: ``"sent"`` to the student's scp, ``"grader"`` for the grader's
+    own merits and violations. Two instances: evaluating one fills it with CasADi buffers that
+    cannot be pickled, and a second test that sends it again would fail. A worker gets the sent
+    one once (26 MB; ``TrajectoryProgram._send_once``)."""
     from labkit.trajopt import TrajectoryProgram
 
     return TrajectoryProgram(_franka(name)[0])
