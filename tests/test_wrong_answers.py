@@ -14,6 +14,9 @@ quarter on each commit (:func:`rotation`), isolated on all of them as well: four
 row grade every fixture both ways on every test it reaches. The ``full`` tier (``pytest -m
 full``) grades every fixture on every test of its topic, both ways, as a student's submission
 is graded.
+
+The gradings share one fork server per topic (:func:`labkit.grading.forkserver.kept`): each
+pytest run is forked from a process that has already imported the topic.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import subprocess
 
 import pytest
 
-from labkit.grading import wrong_answers
+from labkit.grading import forkserver, wrong_answers
 from labkit.grading.runner import collect, grade, graded_topics
 
 #: time limits are stretched here: the suite grades two fixtures at once on two cores, each
@@ -56,6 +59,13 @@ def rotation() -> int:
 
 
 BOTH_WAYS = {a.label for i, a in enumerate(ANSWERS) if i % ROTATION == rotation()}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _fork_servers():
+    """One fork server per topic for all of this module's gradings (in each xdist worker)."""
+    with forkserver.kept():
+        yield
 
 
 def test_every_topic_has_ten_wrong_answers():

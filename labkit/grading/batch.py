@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from labkit.grading import gradebook
+from labkit.grading import forkserver, gradebook
 from labkit.grading.archive import SubmissionArchiveError, open_submission
 from labkit.grading.lateness import Lateness
 from labkit.grading.paths import scrub_paths
@@ -219,7 +219,8 @@ def grade_all(
             write(student, ungraded_results(tests, clashes[path]))
             grades[index] = StudentGrade(student, None, clashes[path])
             bar.submission_done(index, student)
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+    # one fork server per set of topics serves every submission's runs (forkserver.kept)
+    with forkserver.kept(), ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         futures = {
             pool.submit(one, index, student, path): index
             for index, (student, path) in enumerate(entries)

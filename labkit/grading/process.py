@@ -29,7 +29,8 @@ class Child:
 
     ``total`` counts every byte read, so :meth:`output` can return only what came after
     a mark. On POSIX the child leads a session of its own and :meth:`kill_group` kills it
-    with everything it started.
+    with everything it started. With a ``server`` (:class:`~labkit.grading.forkserver.ForkServer`)
+    that accepts the command, the child is forked from it instead of started fresh.
     """
 
     def __init__(
@@ -40,6 +41,7 @@ class Child:
         env: dict[str, str],
         tail: int,
         pass_fds: Sequence[int] = (),
+        server=None,
         **popen,
     ):
         self.limit = tail
@@ -51,17 +53,24 @@ class Child:
             group = {"start_new_session": True}
         else:
             group = {"creationflags": getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)}
-        self.proc = subprocess.Popen(
-            command,
-            cwd=cwd,
-            env=env,
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            pass_fds=tuple(pass_fds),
-            **group,
-            **popen,
-        )
+        self.proc = None
+        if server is not None and server.accepts(command, cwd, env):
+            try:  # forked from a server that has done the imports (labkit.grading.forkserver)
+                self.proc = server.spawn(command, cwd, env, pass_fds)
+            except OSError:
+                self.proc = None
+        if self.proc is None:
+            self.proc = subprocess.Popen(
+                command,
+                cwd=cwd,
+                env=env,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                pass_fds=tuple(pass_fds),
+                **group,
+                **popen,
+            )
         self._reader = threading.Thread(target=self._drain, daemon=True)
         self._reader.start()
 

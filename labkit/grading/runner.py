@@ -27,6 +27,7 @@ when it ends.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import threading
@@ -36,6 +37,7 @@ from pathlib import Path
 
 from labkit.grading.archive import nothing_to_grade
 from labkit.grading.feedback import describe_exit, time_limit_message, truncate
+from labkit.grading.forkserver import ForkServer, serving
 from labkit.grading.process import Child, isolation_enabled
 from labkit.grading.report import CollectedTest, GradeReport, GradingError, TestResult
 from labkit.grading.stream import event_channel
@@ -131,10 +133,20 @@ def _pytest_command(root: Path, stream: Path | str, scale: float, args: Sequence
 
 
 def _process(
-    command: list[str], root: Path, env: dict[str, str], pass_fds: Sequence[int] = ()
+    command: list[str],
+    root: Path,
+    env: dict[str, str],
+    pass_fds: Sequence[int] = (),
+    server: ForkServer | None = None,
 ) -> Child:
-    """A pytest subprocess whose output is drained into a bounded tail."""
-    return Child(command, cwd=root, env=env, tail=_LOG_TAIL, pass_fds=pass_fds)
+    """A pytest subprocess whose output is drained into a bounded tail (forked from
+    ``server`` where it accepts the run)."""
+    return Child(command, cwd=root, env=env, tail=_LOG_TAIL, pass_fds=pass_fds, server=server)
+
+
+def _serving(topics: Sequence[str], root: Path, scale: float):
+    """The fork server for runs on the test files of ``topics`` (None: fresh processes)."""
+    return serving(_test_files(topics, root), root, _environment(None, scale))
 
 
 # -------------------------------------------------------------- collection
@@ -142,9 +154,13 @@ _collected: dict[tuple, list[CollectedTest]] = {}
 
 
 def collect(
-    topics: Sequence[str], root: Path = ROOT, time_scale: float = 1.0
+    topics: Sequence[str],
+    root: Path = ROOT,
+    time_scale: float = 1.0,
+    server: ForkServer | None = None,
 ) -> list[CollectedTest]:
-    """The graded tests of ``topics``, collected in a subprocess (cached while the files are unchanged)."""
+    """The graded tests of ``topics``, collected in a subprocess (cached while the files are
+    unchanged; forked from ``server``, else from :func:`~labkit.grading.forkserver.serving`'s)."""
     root = Path(root).resolve()
     files = _test_files(topics, root)
     key = (
@@ -158,16 +174,20 @@ def collect(
     command = _pytest_command(
         root, stream.argument, time_scale, ["--collect-only", *map(str, files)]
     )
-    try:
-        process = _process(
-            command,
-            root,
-            _environment(None, time_scale),
-            pass_fds=[stream.write_fd] if stream.write_fd is not None else [],
-        )
-    finally:
-        stream.started()
-    code = process.finish(timeout=IDLE_LIMIT)
+    with contextlib.ExitStack() as stack:
+        if server is None:
+            server = stack.enter_context(_serving(topics, root, time_scale))
+        try:
+            process = _process(
+                command,
+                root,
+                _environment(None, time_scale),
+                pass_fds=[stream.write_fd] if stream.write_fd is not None else [],
+                server=server,
+            )
+        finally:
+            stream.started()
+        code = process.finish(timeout=IDLE_LIMIT)
     events = stream.close()
     tests = [
         CollectedTest(
@@ -291,6 +311,7 @@ def _run(
     isolate: bool | None = None,
     memory_limit_mb: float | None = None,
     on_result: Callable[[TestResult], None] | None = None,
+    server: ForkServer | None = None,
 ) -> tuple[dict[str, TestResult], str]:
     by_id = {t.nodeid: t for t in tests}
     results: dict[str, TestResult] = {}
@@ -315,6 +336,7 @@ def _run(
                 root,
                 env,
                 pass_fds=[stream.write_fd] if stream.write_fd is not None else [],
+                server=server,
             )
         finally:
             stream.started()
@@ -417,30 +439,38 @@ def grade(
         if not topics:
             found = [p.name for p in Path(value).iterdir() if p.is_file()]
             raise ValueError(nothing_to_grade(f"{Path(value).name}/", graded_topics(root), found))
-    tests = collect(list(topics), root, time_scale)
-    selected = [t for t in tests if visibility is None or t.visibility in visibility]
-    if select is not None:
-        picked = {t.nodeid for t in select_tests(tests, select)}
-        selected = [t for t in selected if t.nodeid in picked]
-    groups = _groups(selected, processes or default_processes())
-    outcomes: list[tuple[dict[str, TestResult], str]] = [({}, "")] * len(groups)
-    errors: list[BaseException] = []
+    with _serving(list(topics), root, time_scale) as server:
+        tests = collect(list(topics), root, time_scale, server)
+        selected = [t for t in tests if visibility is None or t.visibility in visibility]
+        if select is not None:
+            picked = {t.nodeid for t in select_tests(tests, select)}
+            selected = [t for t in selected if t.nodeid in picked]
+        groups = _groups(selected, processes or default_processes())
+        outcomes: list[tuple[dict[str, TestResult], str]] = [({}, "")] * len(groups)
+        errors: list[BaseException] = []
 
-    def run_group(index: int) -> None:
-        try:
-            outcomes[index] = _run(
-                groups[index], value, root, time_scale, isolate, memory_limit_mb, on_result
-            )
-        except BaseException as error:  # raised again below, in the caller's thread
-            errors.append(error)
+        def run_group(index: int) -> None:
+            try:
+                outcomes[index] = _run(
+                    groups[index],
+                    value,
+                    root,
+                    time_scale,
+                    isolate,
+                    memory_limit_mb,
+                    on_result,
+                    server,
+                )
+            except BaseException as error:  # raised again below, in the caller's thread
+                errors.append(error)
 
-    threads = [threading.Thread(target=run_group, args=(i,)) for i in range(1, len(groups))]
-    for thread in threads:
-        thread.start()
-    if groups:
-        run_group(0)
-    for thread in threads:
-        thread.join()
+        threads = [threading.Thread(target=run_group, args=(i,)) for i in range(1, len(groups))]
+        for thread in threads:
+            thread.start()
+        if groups:
+            run_group(0)
+        for thread in threads:
+            thread.join()
     if errors:
         raise errors[0]
     results = {k: v for found, _ in outcomes for k, v in found.items()}
