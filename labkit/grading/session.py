@@ -13,6 +13,7 @@ import builtins
 import os
 import pickle
 import re
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -173,11 +174,13 @@ class Session:
         if self.worker is not None:
             self.worker.close()
         if self.staging is None:
-            # compiled here first (or loaded from numba's cache), so the copy the worker gets
-            # holds the cache and the worker never compiles
-            from labkit.geometry.compiled import warm_up
-
-            warm_up()
+            # where the graded tests brought in the compiled passes, they run here first
+            # (compiled, or loaded from numba's cache), so that the copy the worker gets holds
+            # the cache and the worker never compiles; the warm-up's tests never import them,
+            # and its first check in a fresh release took 22 s with the compiling, 3 s without
+            compiled = sys.modules.get("labkit.geometry.compiled")
+            if compiled is not None:
+                compiled.warm_up()
             self.staging = Staging.create(self.root, self.folder)
         displays = {p.stem: self.display(p.stem) for p in self.staging.submission.glob("*.py")}
         self.worker = WorkerProcess(self.staging, displays, self.memory)
