@@ -23,12 +23,10 @@ def pytest_collection_modifyitems(config, items):
     """Notebooks and the graded tests (run on the reference) are ``long``: the quick tier
     (``pytest -m "not long"``) skips them, and the tests marked so where they are defined.
 
-    The long tests run first (in their order): with work stealing the cores then end on short
-    tests together. In collection order a clean-clone CI run spent its last 125 s on the last
-    5 % of the tests."""
+    The order stays the collection's: moving every long test first made a clean-clone CI run
+    slower (pytest 790 s → 830 s; its last 5 % of the tests then took 245 s, not 125)."""
     import pytest
 
     for item in items:
         if item.path.suffix == ".ipynb" or "graded" in item.path.parts:
             item.add_marker(pytest.mark.long)
-    items.sort(key=lambda item: item.get_closest_marker("long") is None)
