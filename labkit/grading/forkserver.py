@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import ast
 import contextlib
-import fcntl
 import gc
 import json
 import os
@@ -366,6 +365,7 @@ def _reap(children: dict[int, socket.socket]) -> None:
 
 def _become(request: dict, fds: list[int]) -> None:
     """In the forked child: become ``python -m pytest ARGV`` as :class:`Child` starts it."""
+    import fcntl  # here: Windows has none, and imports this module too
     import runpy
 
     os.setsid()
