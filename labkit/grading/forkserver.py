@@ -46,7 +46,7 @@ from pathlib import Path
 
 from labkit.grading.process import Child
 
-__all__ = ["PER_RUN", "ForkServer", "enabled", "kept", "serving"]
+__all__ = ["PER_RUN", "ForkServer", "enabled", "keeping", "kept", "serving"]
 
 #: environment variables a run may set differently from its server's (read only at run time)
 PER_RUN = ("LABKIT_SUBMISSION", "LABKIT_ISOLATION", "LABKIT_TIME_SCALE")
@@ -221,6 +221,11 @@ def kept() -> Iterator[None]:
                 servers, _kept = list(_kept.values()), None
             for server in servers:
                 server.close()
+
+
+def keeping() -> bool:
+    """Whether :func:`kept` is open (a server started now would serve later calls too)."""
+    return _kept is not None
 
 
 @contextlib.contextmanager

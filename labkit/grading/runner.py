@@ -37,7 +37,7 @@ from pathlib import Path
 
 from labkit.grading.archive import nothing_to_grade
 from labkit.grading.feedback import describe_exit, time_limit_message, truncate
-from labkit.grading.forkserver import ForkServer, serving
+from labkit.grading.forkserver import ForkServer, keeping, serving
 from labkit.grading.process import Child, isolation_enabled
 from labkit.grading.report import CollectedTest, GradeReport, GradingError, TestResult
 from labkit.grading.stream import event_channel
@@ -160,7 +160,8 @@ def collect(
     server: ForkServer | None = None,
 ) -> list[CollectedTest]:
     """The graded tests of ``topics``, collected in a subprocess (cached while the files are
-    unchanged; forked from ``server``, else from :func:`~labkit.grading.forkserver.serving`'s)."""
+    unchanged; forked from ``server``, or from a kept one: a server started for one collection
+    alone would only add its fork, and its warm-up compiled numba's passes in a fresh clone)."""
     root = Path(root).resolve()
     files = _test_files(topics, root)
     key = (
@@ -175,7 +176,7 @@ def collect(
         root, stream.argument, time_scale, ["--collect-only", *map(str, files)]
     )
     with contextlib.ExitStack() as stack:
-        if server is None:
+        if server is None and keeping():
             server = stack.enter_context(_serving(topics, root, time_scale))
         try:
             process = _process(
