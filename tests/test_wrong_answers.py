@@ -8,12 +8,20 @@ lists, with feedback that matches, and pass every other test, with the same verd
 
 By default a fixture is graded on the tests its patch can change
 (:func:`~labkit.grading.wrong_answers.reached_tests`, hidden ones included): the others run
-the reference's own code. It is graded in-process on all of them and isolated on the ones it
-expects to fail (the feedback a student reads), and a quarter of the fixtures, a different
-quarter on each commit (:func:`rotation`), isolated on all of them as well: four commits in a
-row grade every fixture both ways on every test it reaches. The ``full`` tier (``pytest -m
-full``) grades every fixture on every test of its topic, both ways, as a student's submission
-is graded.
+the reference's own code. Every fixture is graded both ways on the tests it expects to fail
+(the feedback a student reads). A quarter of the fixtures, a different quarter on each commit
+(:func:`turn`), is graded both ways on every test it reaches as well, the tests it must pass
+included: four commits in a row grade every fixture both ways on every test it reaches.
+
+The tests a fixture reaches but must pass (a ``ars`` run graded with the grader's
+``ars_step``) are the same for every fixture that changes the same functions, and they cost
+the most (four ARS runs, 22 s). Such a *group* (:func:`group`) has them graded in-process on
+every commit by one fixture: its member in this commit's quarter, or, where none is, the
+member whose turn it is. So every commit grades, for each set of changed functions, the
+tests one fixture that changes them must pass, and every fixture on all of them within four
+commits.
+The ``full`` tier (``pytest -m full``) grades every fixture on every test of its topic, both
+ways, as a student's submission is graded.
 
 The gradings share one fork server per topic (:func:`labkit.grading.forkserver.kept`): each
 pytest run is forked from a process that has already imported the topic.
@@ -21,6 +29,7 @@ pytest run is forked from a process that has already imported the topic.
 
 from __future__ import annotations
 
+import functools
 import os
 import subprocess
 
@@ -34,17 +43,17 @@ from labkit.grading.runner import collect, grade, graded_topics
 TIME_SCALE = 2.0
 MODES = ("isolated", "in-process")
 ANSWERS = [answer for topic in graded_topics() for answer in wrong_answers.load(topic)]
-#: every ROTATION-th fixture is graded both ways on every test it reaches (see rotation)
+#: every ROTATION-th fixture is graded both ways on every test it reaches (see turn)
 ROTATION = 4
 
 
-def rotation() -> int:
-    """Which quarter of the fixtures is graded both ways on every test it reaches:
-    ``$LABKIT_ROTATION``, else the number of commits of the checkout (each commit the next
-    quarter), else 0."""
+@functools.cache
+def turn() -> int:
+    """This run's turn in every rotation: ``$LABKIT_ROTATION``, else the number of commits of
+    the checkout (each commit the next turn), else 0."""
     value = os.environ.get("LABKIT_ROTATION", "").strip()
     if value:
-        return int(value) % ROTATION
+        return int(value)
     try:
         count = subprocess.run(
             ["git", "rev-list", "--count", "HEAD"],
@@ -55,10 +64,45 @@ def rotation() -> int:
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return 0
-    return int(count) % ROTATION if count.isdigit() else 0
+    return int(count) if count.isdigit() else 0
 
 
-BOTH_WAYS = {a.label for i, a in enumerate(ANSWERS) if i % ROTATION == rotation()}
+@functools.cache
+def quarter(at: int) -> frozenset[str]:
+    """The fixtures graded both ways on every test they reach at turn ``at``."""
+    return frozenset(a.label for i, a in enumerate(ANSWERS) if i % ROTATION == at % ROTATION)
+
+
+BOTH_WAYS = quarter(turn())
+
+
+@functools.cache
+def _groups(topic: str) -> dict[str, tuple[str, ...]]:
+    """Per fixture label of ``topic``, its group's labels."""
+    groups: dict[frozenset[str], tuple[str, ...]] = {}
+    for answer in wrong_answers.load(topic):
+        key = wrong_answers.changed(answer)
+        groups[key] = (*groups.get(key, ()), answer.label)
+    return {label: members for members in groups.values() for label in members}
+
+
+def group(answer) -> tuple[str, ...]:
+    """The labels of the fixtures of ``answer``'s topic that change the same functions
+    (:func:`~labkit.grading.wrong_answers.changed`): they reach the same tests."""
+    return _groups(answer.topic)[answer.label]
+
+
+def grades_what_it_must_pass(answer, at: int) -> bool:
+    """Whether the run at turn ``at`` grades ``answer`` on the reached tests it must pass: a
+    fixture of that turn's quarter always; else the member of its group whose turn it is,
+    where no member of the group is in the quarter."""
+    both_ways = quarter(at)
+    if answer.label in both_ways:
+        return True
+    members = group(answer)
+    if any(label in both_ways for label in members):
+        return False
+    return members[at % len(members)] == answer.label
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -71,6 +115,16 @@ def _fork_servers():
 def test_every_topic_has_ten_wrong_answers():
     counts = {topic: len(wrong_answers.load(topic)) for topic in graded_topics()}
     assert all(count >= 10 for count in counts.values()), counts
+
+
+def test_every_commit_grades_each_group_on_what_it_must_pass():
+    """Each turn, one fixture or more of every group; within ROTATION turns, every fixture."""
+    for at in range(ROTATION):
+        for answer in ANSWERS:
+            members = [a for a in ANSWERS if a.label in group(answer)]
+            assert any(grades_what_it_must_pass(a, at) for a in members), (at, answer.label)
+    for answer in ANSWERS:
+        assert any(grades_what_it_must_pass(answer, at) for at in range(ROTATION)), answer.label
 
 
 def _scale(answer) -> float:
@@ -120,8 +174,9 @@ def test_wrong_answer_gets_its_feedback(answer, tmp_path):
     reached = wrong_answers.reached_tests(answer, tests)
     failing = [name for name in reached if name.partition("[")[0] in answer.expect]
     folder = wrong_answers.build(answer, tmp_path / answer.name)
+    in_process = reached if grades_what_it_must_pass(answer, turn()) else failing
     isolated = reached if answer.label in BOTH_WAYS else failing
-    _check(answer, folder, {"in-process": reached, "isolated": isolated})
+    _check(answer, folder, {"in-process": in_process, "isolated": isolated})
 
 
 @pytest.mark.full

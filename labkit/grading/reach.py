@@ -33,6 +33,7 @@ fixture on every test (``tests/test_wrong_answers.py``).
 from __future__ import annotations
 
 import ast
+import functools
 from collections.abc import Iterable, Mapping
 
 __all__ = ["EVERYTHING", "affected", "graded_reach", "reach", "select"]
@@ -77,23 +78,35 @@ def _names_in(node: ast.AST) -> set[str]:
     return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
 
 
+@functools.lru_cache(maxsize=32)
+def _facts(source: str) -> tuple[dict[str, str], dict[str, frozenset[str]], tuple[str, ...]]:
+    """Of a module's source: the dump of each top-level binding, the names each function or
+    class refers to, and the dumps of the statements that bind nothing (sorted). Cached: the
+    suite compares one reference with each of its fixtures (a reference took 50 ms)."""
+    dumps, nodes, loose = _bindings(ast.parse(source))
+    refers = {
+        name: frozenset(_names_in(node))
+        for name, node in nodes.items()
+        if not isinstance(node, ast.Import | ast.ImportFrom)
+    }
+    return dumps, refers, tuple(sorted(loose))
+
+
 def affected(reference: str, patched: str) -> frozenset[str]:
     """The top-level names of ``patched`` (a module's source) whose behaviour may differ from
     ``reference``'s: the names whose binding differs, and every function or class that
     refers to one of them, transitively; :data:`EVERYTHING` when code run at import differs."""
-    old, new = ast.parse(reference), ast.parse(patched)
-    old_dumps, old_nodes, old_loose = _bindings(old)
-    new_dumps, new_nodes, new_loose = _bindings(new)
-    if sorted(old_loose) != sorted(new_loose):
+    old_dumps, old_refers, old_loose = _facts(reference)
+    new_dumps, new_refers, new_loose = _facts(patched)
+    if old_loose != new_loose:
         return EVERYTHING
     changed = {
         n for n in old_dumps.keys() | new_dumps.keys() if old_dumps.get(n) != new_dumps.get(n)
     }
     refers: dict[str, set[str]] = {}
-    for nodes in (old_nodes, new_nodes):
-        for name, node in nodes.items():
-            if not isinstance(node, ast.Import | ast.ImportFrom):
-                refers.setdefault(name, set()).update(_names_in(node))
+    for table in (old_refers, new_refers):
+        for name, names in table.items():
+            refers.setdefault(name, set()).update(names)
     grown = True
     while grown:
         grown = False

@@ -43,7 +43,16 @@ from labkit.grading import reach
 from labkit.grading.patch import apply_patch
 from labkit.submission import ROOT
 
-__all__ = ["FIXTURES", "WrongAnswer", "build", "check_answer", "load", "main", "reached_tests"]
+__all__ = [
+    "FIXTURES",
+    "WrongAnswer",
+    "build",
+    "changed",
+    "check_answer",
+    "load",
+    "main",
+    "reached_tests",
+]
 
 #: where the wrong answers live, relative to the repository root
 FIXTURES = Path("tests") / "fixtures" / "wrong"
@@ -113,14 +122,19 @@ def build(answer: WrongAnswer, folder: Path, root: Path = ROOT) -> Path:
     return folder
 
 
+def changed(answer: WrongAnswer, root: Path = ROOT) -> frozenset[str]:
+    """The reference's top-level names that ``answer``'s patch changes, and every function of
+    the module that names one (:func:`labkit.grading.reach.affected`)."""
+    return reach.affected(*_patched(answer, root))
+
+
 def reached_tests(answer: WrongAnswer, tests: Sequence[str], root: Path = ROOT) -> list[str]:
     """The names among ``tests`` (the topic's graded tests) that ``answer`` can change: those
     whose code reaches a function the patch changes (:func:`labkit.grading.reach.select`).
     Raises ``ValueError`` when a test the fixture expects to fail is not among them (the
     reading of the sources missed a way in: grade that fixture on every test)."""
-    reference, patched = _patched(answer, root)
     source = (Path(root) / "tests" / "graded" / f"test_{answer.topic}.py").read_text()
-    picked = reach.select(tests, reach.graded_reach(source), reach.affected(reference, patched))
+    picked = reach.select(tests, reach.graded_reach(source), changed(answer, root))
     missed = sorted(set(answer.expect) - {t.partition("[")[0] for t in picked})
     if missed:
         raise ValueError(
