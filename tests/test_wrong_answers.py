@@ -117,6 +117,7 @@ def test_every_topic_has_ten_wrong_answers():
     assert all(count >= 10 for count in counts.values()), counts
 
 
+@pytest.mark.long  # reads every fixture's changes: 3 s
 def test_every_commit_grades_each_group_on_what_it_must_pass():
     """Each turn, one fixture or more of every group; within ROTATION turns, every fixture."""
     for at in range(ROTATION):
