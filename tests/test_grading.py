@@ -193,6 +193,7 @@ def test_collection_is_independent_of_the_submission():
     assert all(t.name.startswith(tuple(FUNCTION_OF)) for t in tests)
 
 
+@pytest.mark.long  # grades the warm-up twice, isolated and through the command line: 7 s
 def test_solutions_get_full_marks_deterministically(tmp_path):
     report = grade("solutions", ["warmup"])
     failed = [(r.test.name, r.feedback) for r in report.results if not r.passed]
@@ -225,7 +226,14 @@ def test_stubs_complete_with_zero_points():
         ), r
 
 
-@pytest.mark.parametrize("fault", sorted(FAULTS))
+#: the faults that wait for a limit or a process's end (4-7 s each): the quick tier skips them
+SLOW_FAULTS = ("loop", "os_exit")
+
+
+@pytest.mark.parametrize(
+    "fault",
+    [pytest.param(f, marks=pytest.mark.long) if f in SLOW_FAULTS else f for f in sorted(FAULTS)],
+)
 def test_a_fault_costs_only_its_function(fault, tmp_path):
     faulted, feedback = FAULTS[fault]
     scale = LOOP_TIME_SCALE if fault == "loop" else 1.0

@@ -104,7 +104,17 @@ def _assert_only(outcomes: dict[str, tuple[bool, str]], faulted: str, feedback: 
 
 
 # ------------------------------------------------------------ adversaries
-@pytest.mark.parametrize("fixture", sorted(ADVERSARIAL))
+#: adversaries that wait for a limit or flood the pipe (5-6 s each): the quick tier skips them
+SLOW_ADVERSARIES = ("deadlock", "stdout_flood")
+
+
+@pytest.mark.parametrize(
+    "fixture",
+    [
+        pytest.param(f, marks=pytest.mark.long) if f in SLOW_ADVERSARIES else f
+        for f in sorted(ADVERSARIAL)
+    ],
+)
 def test_an_adversary_loses_only_its_faulted_test(fixture, tmp_path):
     patch = FIXTURES / fixture / "warmup.py"
     folder = _build(tmp_path / fixture, patch.read_text(), str(patch))
@@ -137,6 +147,7 @@ def _without_definition(source: str, name: str) -> str:
     return "".join(lines[:start] + lines[end:]).replace(f'"{name}",', "")
 
 
+@pytest.mark.long  # four broken submissions, each graded in full: 6.6 s
 def test_bad_submissions_get_clear_messages(tmp_path):
     reference = REFERENCE.read_text()
     cases = {
