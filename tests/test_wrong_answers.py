@@ -13,15 +13,14 @@ the reference's own code. Every fixture is graded both ways on the tests it expe
 (:func:`turn`), is graded both ways on every test it reaches as well, the tests it must pass
 included: four commits in a row grade every fixture both ways on every test it reaches.
 
-The tests a fixture reaches but must pass (a ``ars`` run graded with the grader's
+The tests a fixture reaches but must pass (an ``ars`` run graded with the grader's
 ``ars_step``) are the same for every fixture that changes the same functions, and they cost
 the most (four ARS runs, 22 s). Such a *group* (:func:`group`) has them graded in-process on
 every commit by one fixture: its member in this commit's quarter, or, where none is, the
 member whose turn it is. So every commit grades, for each set of changed functions, the
 tests one fixture that changes them must pass, and every fixture on all of them within four
-commits.
-The ``full`` tier (``pytest -m full``) grades every fixture on every test of its topic, both
-ways, as a student's submission is graded.
+commits. The ``full`` tier (``pytest -m full``) grades every fixture on every test of its
+topic, both ways, as a student's submission is graded.
 
 The gradings share one fork server per topic (:func:`labkit.grading.forkserver.kept`): each
 pytest run is forked from a process that has already imported the topic.
