@@ -46,8 +46,8 @@ def test_the_gradescope_bundle_grades_a_submission(tmp_path):
     into ROOT/source, setup.sh run as written (a real virtual environment and pip install of
     what grading needs), run_autograder copied to ROOT/ and run on a submission of two files:
     the warm-up with a NaN in gravity compensation, and the reference trajopt (its hidden tests
-    read their problem's warm start from the bundle's hidden data). Measured: setup.sh 26 s,
-    run_autograder 25 s on 2 cores before setup.sh cached the compiled passes."""
+    read their problem's warm start from the bundle's hidden data). Measured on 2 idle cores:
+    setup.sh 46 s (venv 6, pip 3 + 16, bytecode and numba's passes side by side 21)."""
     root = tmp_path / "autograder"
     bundle = build_autograder(tmp_path / "autograder.zip")
     with zipfile.ZipFile(bundle) as archive:

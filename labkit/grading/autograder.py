@@ -62,12 +62,17 @@ fi
 # A virtual environment: images whose Python is externally managed refuse system-wide pip.
 python3 -m venv "$ROOT/labkit-venv"
 "$ROOT/labkit-venv/bin/python" -m pip install --no-cache-dir --upgrade pip || true
-"$ROOT/labkit-venv/bin/python" -m pip install --no-cache-dir "$SOURCE"
-# numba's cache of labkit's compiled passes, written once into the image next to the sources:
-# without it every submission compiles them again in each grading process (about 10 s each)
+"$ROOT/labkit-venv/bin/python" -m pip install --no-cache-dir --no-compile "$SOURCE"
+# Two caches written once into the image, side by side (2 cores: 62 s -> 48 s in all, idle):
+# the installed packages' bytecode, which pip would write one file at a time (16 s), and numba's
+# compiled passes of labkit, next to the sources (15 s); without them every submission would
+# compile both again in each grading process.
+"$ROOT/labkit-venv/bin/python" -m compileall -q -j 0 "$ROOT/labkit-venv/lib" >/dev/null &
+compiling=$!
 cd "$SOURCE" && "$ROOT/labkit-venv/bin/python" -c "import labkit, mujoco, pytest
 from labkit.geometry.compiled import warm_up
 warm_up()"
+wait "$compiling" || true  # a file pip would also have skipped (it ignores what fails to compile)
 """
 
 RUN_AUTOGRADER = """\

@@ -1069,13 +1069,20 @@ def _program(name, role: str = "sent"):
     return TrajectoryProgram(_franka(name)[0])
 
 
+#: convex steps the warm-start tests allow scp. The reference runs 168 (table_clutter) and 154
+#: (table_wall) to its tolerance, 4.5 and 3.0 s; its first 30 accept 19 steps on each, every one
+#: lowering the merit, and end valid (0.7 s). Taking every step raises the merit at accepted step
+#: 3 (table_clutter) and 2 (table_wall), within 11 and 9 steps: the cap loses none of the test.
+WARM_QPS = 30
+
+
 def _check_scp(trajopt, name, initial_penalty: float | None = None) -> None:
     from labkit.trajopt import ScpResult
     from labkit.trajopt.franka import warm_start
 
     problem, program = _franka(name)[0], _program(name, "grader")
     initial = warm_start(name)
-    options = {} if initial_penalty is None else {"penalty": initial_penalty}
+    options = {"max_qps": WARM_QPS} if initial_penalty is None else {"penalty": initial_penalty}
     result = _untouched(trajopt, "scp", _program(name), initial.copy(), **options)
     assert isinstance(result, ScpResult), (
         f"scp must return a labkit.trajopt.ScpResult (positions and the accepted iterates), got "
