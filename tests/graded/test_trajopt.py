@@ -726,19 +726,35 @@ def _check_valid(function: str, problem, knots: np.ndarray, label: str) -> None:
     )
 
 
+#: chomp's iterations in the descent tests. The reference's objective ends at 5.9 % (table_clutter
+#: from a straight line), 55.0 % (shelf, warm start) and 14.1 % (table_wall, straight line) of its
+#: start, against the threshold 80 %; the wrong sign stays at 100.0 % on all three. Not fewer:
+#: after 40 iterations the plain gradient (∇U for A⁻¹∇U, which only the one-step test should
+#: catch) ends on table_clutter 5 % over joint 3's velocity limit.
+CHOMP_ITERATIONS = 60
+#: stomp's iterations in the descent tests. After 30 iterations the reference ends at 0.07-0.08 %
+#: (table_clutter, straight), 0.4-0.8 % (narrow_passage, straight) and 0.12 % (table_wall, warm)
+#: of its start against the threshold 25 %, with accelerations of 0.0008-0.0017 rad² against
+#: 0.01, valid on seeds 0-7 of each (after 20 iterations one seed of 8 ends invalid on
+#: table_clutter). Without the smoothing M it ends invalid on all 16 straight-line runs, with
+#: accelerations of 0.15-2.9 rad² (the same at 40 iterations).
+STOMP_ITERATIONS = 30
+
+
 def _check_chomp(trajopt, name, start: str) -> None:
     from labkit.trajopt import TrajectoryObjective
 
     with _graded_with(trajopt, "smoothness_matrix"):
         problem, costs = _franka(name)
         initial = _initial(name, start)
-        result = _untouched(trajopt, "chomp", problem, initial.copy(), iterations=60, costs=costs)
-        iterates = _iterates(result, "chomp", problem, 60, initial)
+        result = _untouched(
+            trajopt, "chomp", problem, initial.copy(), iterations=CHOMP_ITERATIONS, costs=costs
+        )
+        iterates = _iterates(result, "chomp", problem, CHOMP_ITERATIONS, initial)
         label = (
             f"{problem.name} from the {'straight line' if start == 'straight' else 'warm start'}"
         )
-        # the reference falls by 45-94 % on these problems (measured, T = 3 s); the wrong sign
-        # by at most 1.7 % (it halves every step)
+        # the wrong sign halves every step away: it falls by at most 1.7 %
         _check_descent("chomp", TrajectoryObjective(costs, 0.1, 1.0, 1), iterates, label, 0.8)
         _check_valid("chomp", problem, iterates[-1], label)
 
@@ -795,20 +811,24 @@ def _check_stomp(trajopt, name, start: str, seed: int) -> None:
         problem, costs = _franka(name)
         initial = _initial(name, start)
         result = _untouched(
-            trajopt, "stomp", problem, initial.copy(), np.random.default_rng(seed), costs=costs
+            trajopt,
+            "stomp",
+            problem,
+            initial.copy(),
+            np.random.default_rng(seed),
+            iterations=STOMP_ITERATIONS,
+            costs=costs,
         )
-        iterates = _iterates(result, "stomp", problem, 40, initial)
+        iterates = _iterates(result, "stomp", problem, STOMP_ITERATIONS, initial)
         label = (
             f"{problem.name} from the {'straight line' if start == 'straight' else 'warm start'}"
         )
-        # the reference ends at 0.0-0.6 % of the start from straight lines and 0.1-3.8 % from the
-        # warm starts of these problems (measured, seeds 0-7, T = 3 s); the shelf's warm start is
-        # left out: at seed 4 of 8 STOMP (which has no torque-rate term) ends 1 % over that limit
+        # (margins at STOMP_ITERATIONS); the shelf's warm start is left out: at seed 4 of 8
+        # STOMP (which has no torque-rate term) ends 1 % over that limit
         _check_descent("stomp", TrajectoryObjective(costs, 1.0, 1.0, 2), iterates, label, 0.25)
         if start == "straight":
             bumps = smoothness(iterates[-1], order=2)
-            # the reference ends at 0.0009-0.0018 rad² from straight lines (seeds 0-7); without
-            # the smoothing M the noise stays in the result, 0.13-1.6 (measured)
+            # see STOMP_ITERATIONS: the reference 0.0008-0.0017 rad², without M 0.15-2.9
             assert bumps <= 0.01, (
                 f"stomp ({label}): the result's acceleration cost ½Σ‖q̈‖² is {bumps:.3g} rad²: "
                 "the noise stays in the trajectory — smooth the update with M (R⁻¹, scaled) before "
