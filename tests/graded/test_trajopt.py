@@ -727,16 +727,16 @@ def _check_valid(function: str, problem, knots: np.ndarray, label: str) -> None:
 
 
 #: chomp's iterations in the descent tests. The reference's objective ends at 5.9 % (table_clutter
-#: from a straight line), 55.0 % (shelf, warm start) and 14.1 % (table_wall, straight line) of its
-#: start, against the threshold 80 %; the wrong sign stays at 100.0 % on all three. Not fewer:
-#: after 40 iterations the plain gradient (∇U for A⁻¹∇U, which only the one-step test should
-#: catch) ends on table_clutter 5 % over joint 3's velocity limit.
+#: from a straight line), 55.0 % (shelf, warm start) and 14.1 % (the hidden problem, straight
+#: line) of its start, against the threshold 80 %; the wrong sign stays at 100.0 % on all three.
+#: Not fewer: after 40 iterations the plain gradient (∇U for A⁻¹∇U, which only the one-step test
+#: should catch) ends on table_clutter 5 % over joint 3's velocity limit.
 CHOMP_ITERATIONS = 60
 #: stomp's iterations in the descent tests. After 30 iterations the reference ends at 0.07-0.08 %
-#: (table_clutter, straight), 0.4-0.8 % (narrow_passage, straight) and 0.12 % (table_wall, warm)
-#: of its start against the threshold 25 %, with accelerations of 0.0008-0.0017 rad² against
-#: 0.01, valid on seeds 0-7 of each (after 20 iterations one seed of 8 ends invalid on
-#: table_clutter). Without the smoothing M it ends invalid on all 16 straight-line runs, with
+#: (table_clutter, straight), 0.4-0.8 % (narrow_passage, straight) and 0.12 % (the hidden
+#: problem, warm) of its start against the threshold 25 %, with accelerations of 0.0008-0.0017
+#: rad² against 0.01, valid on seeds 0-7 of each (after 20 iterations one seed of 8 ends invalid
+#: on table_clutter). Without the smoothing M it ends invalid on all 16 straight-line runs, with
 #: accelerations of 0.15-2.9 rad² (the same at 40 iterations).
 STOMP_ITERATIONS = 30
 
@@ -1090,9 +1090,10 @@ def _program(name, role: str = "sent"):
 
 
 #: convex steps the warm-start tests allow scp. The reference runs 168 (table_clutter) and 154
-#: (table_wall) to its tolerance, 4.5 and 3.0 s; its first 30 accept 19 steps on each, every one
-#: lowering the merit, and end valid (0.7 s). Taking every step raises the merit at accepted step
-#: 3 (table_clutter) and 2 (table_wall), within 11 and 9 steps: the cap loses none of the test.
+#: (the hidden problem) to its tolerance, 4.5 and 3.0 s; its first 30 accept 19 steps on each,
+#: every one lowering the merit, and end valid (0.7 s). Taking every step raises the merit at
+#: accepted step 3 (table_clutter) and 2 (the hidden problem), within 11 and 9 steps: the cap
+#: loses none of the test.
 WARM_QPS = 30
 
 
