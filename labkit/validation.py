@@ -1,4 +1,4 @@
-"""Input checks shared by the robots and planning problems.
+"""Input checks shared by the library: configurations, arrays of them, positive numbers.
 
 Student code hands these functions whatever it has: lists, arrays of the
 wrong shape, NaNs. Each check returns a float array or raises a ``ValueError``
@@ -8,10 +8,11 @@ that says what was expected and what arrived.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
-__all__ = ["as_configuration", "as_configurations", "format_q"]
+__all__ = ["as_configuration", "as_configurations", "format_q", "positive"]
 
 
 def as_configuration(value, dof: int, name: str = "q") -> np.ndarray:
@@ -39,6 +40,24 @@ def as_configurations(values, dof: int, name: str = "qs") -> np.ndarray:
     if not np.isfinite(array).all():
         raise ValueError(f"{name} must be finite")
     return array
+
+
+def positive(value, name: str, unit: str = "", *, zero: bool = False) -> float:
+    """``value`` as a float ``> 0`` (``>= 0`` with ``zero``), else a ``ValueError`` that names
+    ``name`` and, where given, its ``unit``.
+
+    A number is an int, a float, a numpy scalar or a 0-d numpy array of numbers; a bool is not
+    (``True`` is no gain or duration), nor a string.
+    """
+    number = value.item() if isinstance(value, np.ndarray) and value.ndim == 0 else value
+    ok = isinstance(number, numbers.Real) and not isinstance(number, bool | np.bool_)
+    if ok:
+        number = float(number)
+        ok = math.isfinite(number) and (number > 0 or (zero and number == 0))
+    if not ok:
+        what = "a number >= 0" if zero else "a positive number"
+        raise ValueError(f"{name} must be {what}{f' ({unit})' if unit else ''}, got {value!r}")
+    return number
 
 
 def format_q(q) -> str:

@@ -59,7 +59,7 @@ def test_errors_say_what_was_expected(arm):
         kinesthetic_recording(arm, [arm.home], 1.0, rng)
     with pytest.raises(ValueError, match="outside the joint limits"):
         kinesthetic_recording(arm, [arm.home, arm.upper + 0.1], 1.0, rng)
-    with pytest.raises(ValueError, match="duration must be a number > 0"):
+    with pytest.raises(ValueError, match="duration must be a positive number"):
         kinesthetic_recording(arm, _waypoints(arm), 0.0, rng)
     with pytest.raises(TypeError, match="numpy Generator"):
         kinesthetic_recording(arm, _waypoints(arm), 1.0, 0)

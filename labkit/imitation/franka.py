@@ -47,6 +47,7 @@ from labkit.imitation.dynamical_system import integrate
 from labkit.imitation.what_to_imitate import direction_error
 from labkit.reactive.loop import ACCELERATION_LIMITS, simulate
 from labkit.robots.arm import FrankaArm
+from labkit.validation import positive
 
 __all__ = [
     "Correspondence",
@@ -83,14 +84,6 @@ def _points(value, width: int, name: str) -> np.ndarray:
             f"{name} must be finite numbers of shape (..., {width}), got shape {array.shape}"
         )
     return array
-
-
-def _positive(value, name: str, unit: str) -> float:
-    if not (isinstance(value, int | float | np.floating | np.integer) and math.isfinite(value)):
-        raise ValueError(f"{name} must be a positive number of {unit}, got {value!r}")
-    if value <= 0:
-        raise ValueError(f"{name} must be a positive number of {unit}, got {value!r}")
-    return float(value)
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
@@ -139,7 +132,7 @@ class DrawingPlane:
                 )
         if abs(float(u @ v)) > 1e-9:
             raise ValueError(f"DrawingPlane.u and v must be orthogonal, got u·v = {u @ v:.3g}")
-        scale = _positive(self.scale, "DrawingPlane.scale", "metres per data unit")
+        scale = positive(self.scale, "DrawingPlane.scale", "metres per data unit")
         normal = np.cross(u, v)
         pen = -normal
         rotation = np.column_stack([v, np.cross(pen, v), pen])
@@ -202,7 +195,7 @@ def scaled(plane: DrawingPlane, factor: float) -> DrawingPlane:
     bigger around the same origin (a LASA shape made too big for the Franka, ``factor`` ≈ 5)."""
     if not isinstance(plane, DrawingPlane):
         raise TypeError(f"plane must be a DrawingPlane, got {type(plane).__name__}")
-    factor = _positive(factor, "factor", "times")
+    factor = positive(factor, "factor", "times")
     return dataclasses.replace(plane, scale=plane.scale * factor)
 
 
@@ -706,7 +699,7 @@ def drive_hand(
     if not callable(field):
         raise TypeError(f"field must be callable (n, 2) mm -> (n, 2) mm/s, got {field!r}")
     start = _vector(start_xy, 2, "start_xy")
-    dt = _positive(dt, "dt", "seconds")
+    dt = positive(dt, "dt", "seconds")
     physics = float(arm.model.opt.timestep)
     substeps = round(dt / physics)
     if substeps < 1 or abs(substeps * physics - dt) > 1e-9:
@@ -716,8 +709,8 @@ def drive_hand(
     if not (isinstance(steps, int | np.integer) and steps >= 1):
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
     for name, value in (("plane_gain", plane_gain), ("orientation_gain", orientation_gain)):
-        _positive(value, name, "1/s")
-    damping = _positive(damping, "damping", "m/s per rad/s")
+        positive(value, name, "1/s")
+    damping = positive(damping, "damping", "m/s per rad/s")
     if not (isinstance(settle, int | float) and math.isfinite(settle) and settle >= 0):
         raise ValueError(f"settle must be a number of seconds >= 0, got {settle!r}")
     waiting = round(settle / dt)
@@ -782,7 +775,7 @@ def perturbed_starts(start_xy, radius: float, count: int, phase: float = 0.0) ->
     """(count, 2) starts evenly spaced on a circle of ``radius`` (mm) around ``start_xy`` (a
     demonstration's start), the first at angle ``phase`` (rad)."""
     start = _vector(start_xy, 2, "start_xy")
-    radius = _positive(radius, "radius", "mm")
+    radius = positive(radius, "radius", "mm")
     if not (isinstance(count, int | np.integer) and count >= 1):
         raise ValueError(f"count must be a positive integer, got {count!r}")
     angles = phase + 2 * np.pi * np.arange(count) / count

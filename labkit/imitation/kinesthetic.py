@@ -24,13 +24,13 @@ model of two demonstrations of the same motion by the same person.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from labkit.robots.arm import FrankaArm
+from labkit.validation import positive
 
 __all__ = ["KinestheticRecording", "kinesthetic_recording"]
 
@@ -49,14 +49,6 @@ class KinestheticRecording:
     def dt(self) -> float:
         """The recording period (s)."""
         return float(self.t[1] - self.t[0])
-
-
-def _positive(value, name: str, zero: bool = False) -> float:
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < 0 or (value == 0 and not zero):
-        bound = "≥ 0" if zero else "> 0"
-        raise ValueError(f"{name} must be a number {bound}, got {value!r}")
-    return float(value)
 
 
 def kinesthetic_recording(
@@ -85,11 +77,11 @@ def kinesthetic_recording(
     outside = np.flatnonzero(np.any((points < arm.lower) | (points > arm.upper), axis=1))
     if outside.size:
         raise ValueError(f"waypoint {outside[0]} is outside the joint limits")
-    duration = _positive(duration, "duration")
-    rate = _positive(rate, "rate")
-    tremor = _positive(tremor, "tremor", zero=True)
-    smoothing = _positive(smoothing, "smoothing")
-    noise = _positive(noise, "noise", zero=True)
+    duration = positive(duration, "duration")
+    rate = positive(rate, "rate")
+    tremor = positive(tremor, "tremor", zero=True)
+    smoothing = positive(smoothing, "smoothing")
+    noise = positive(noise, "noise", zero=True)
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
 

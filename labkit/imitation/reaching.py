@@ -49,7 +49,7 @@ import numpy as np
 from labkit.robots.arm import FrankaArm, load_arm
 from labkit.robots.ik import inverse_kinematics
 from labkit.robots.scenes import SCENES, Sphere
-from labkit.validation import as_configuration
+from labkit.validation import as_configuration, positive
 
 __all__ = [
     "OBSERVATION_SIZE",
@@ -69,14 +69,6 @@ _UP = np.array([0.0, 0.0, 1.0])
 
 #: a policy maps an observation (13,) to joint velocities (7,) in rad/s
 Policy = Callable[[np.ndarray], np.ndarray]
-
-
-def _positive(value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(f"{what} must be a number, got {type(value).__name__}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{what} must be a positive number, got {value!r}")
-    return float(value)
 
 
 def _generator(rng, what: str = "rng") -> np.random.Generator:
@@ -127,7 +119,7 @@ class ReachingTask:
         if not isinstance(self.ball, Sphere):
             raise TypeError(f"ball must be a labkit.Sphere, got {type(self.ball).__name__}")
         for name in ("dt", "tolerance", "gain", "speed", "posture_gain", "damping"):
-            _positive(getattr(self, name), f"ReachingTask.{name}")
+            positive(getattr(self, name), f"ReachingTask.{name}")
         for name in ("start_noise", "margin"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):

@@ -19,18 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labkit.validation import positive
+
 __all__ = ["POINT_MODES", "UnicycleRun", "simulate_point", "simulate_unicycle"]
 
 #: how :func:`simulate_point` uses the field
 POINT_MODES = ("velocity", "force")
 
 Field = Callable[[np.ndarray], np.ndarray]
-
-
-def _positive(value: float, what: str) -> float:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{what} must be a positive number, got {value!r}")
-    return float(value)
 
 
 def _start(start, size: int) -> np.ndarray:
@@ -61,7 +57,7 @@ def simulate_point(
     """
     if mode not in POINT_MODES:
         raise ValueError(f"unknown mode {mode!r}; valid modes: {', '.join(POINT_MODES)}")
-    seconds, dt = _positive(seconds, "seconds"), _positive(dt, "dt")
+    seconds, dt = positive(seconds, "seconds"), positive(dt, "dt")
     if not math.isfinite(damping):
         raise ValueError(f"damping must be a finite number, got {damping!r}")
     p, v = _start(start, 2), np.zeros(2)
@@ -109,7 +105,7 @@ def simulate_unicycle(
     the projection keeps the part of the command the wheel can follow. ``residuals`` records
     :math:`\lvert A(q)\,\dot q\rvert`, which a correct projection keeps at rounding level.
     """
-    dt, turn_gain = _positive(dt, "dt"), _positive(turn_gain, "turn_gain")
+    dt, turn_gain = positive(dt, "dt"), positive(turn_gain, "turn_gain")
     if not (isinstance(steps, int) and steps >= 1):
         raise ValueError(f"steps must be a positive whole number, got {steps!r}")
     q = _start(start, 3)

@@ -23,6 +23,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from labkit.validation import positive
+
 __all__ = [
     "MODELS_DIR",
     "FRANKA_XML",
@@ -162,13 +164,13 @@ def add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle, name: str) -> mujoco.M
         )
         pos = _vector(obstacle.pos, 3, "Box.pos")
     elif isinstance(obstacle, Sphere):
-        radius = _positive(obstacle.radius, "Sphere.radius")
+        radius = positive(obstacle.radius, "Sphere.radius")
         geom_kwargs = dict(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0.0, 0.0])
         pos = _vector(obstacle.pos, 3, "Sphere.pos")
     elif isinstance(obstacle, Capsule):
         start = _vector(obstacle.start, 3, "Capsule.start")
         end = _vector(obstacle.end, 3, "Capsule.end")
-        radius = _positive(obstacle.radius, "Capsule.radius")
+        radius = positive(obstacle.radius, "Capsule.radius")
         # fromto fixes the geom's placement, relative to the body it belongs to.
         pos = (start + end) / 2 if obstacle.moving else np.zeros(3)
         geom_kwargs = dict(
@@ -202,10 +204,3 @@ def _vector(value, length: int, what: str, positive: bool = False) -> np.ndarray
     if positive and np.any(array <= 0):
         raise ValueError(f"{what} must be positive, got {value!r}")
     return array
-
-
-def _positive(value, what: str) -> float:
-    number = float(value)
-    if not np.isfinite(number) or number <= 0:
-        raise ValueError(f"{what} must be a positive number, got {value!r}")
-    return number

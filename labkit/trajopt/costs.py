@@ -55,6 +55,7 @@ import numpy as np
 
 from labkit.geometry.symbolic import SymbolicArm
 from labkit.trajopt.problem import TrajectoryProblem
+from labkit.validation import positive
 
 __all__ = [
     "ObstacleCost",
@@ -65,17 +66,10 @@ __all__ = [
 ]
 
 
-def _positive(value, what: str, unit: str) -> float:
-    number = float(value)
-    if not (math.isfinite(number) and number > 0):
-        raise ValueError(f"{what} must be a positive number ({unit}), got {value!r}")
-    return number
-
-
 def obstacle_potential(distances, epsilon: float) -> tuple[np.ndarray, np.ndarray]:
     """CHOMP's ``c(d)`` and its derivative ``c'(d)`` for signed distances ``distances`` (any
     shape, m) and margin ``epsilon`` (m): see the module docstring."""
-    epsilon = _positive(epsilon, "epsilon", "the margin in metres")
+    epsilon = positive(epsilon, "epsilon", "the margin in metres")
     d = np.asarray(distances, dtype=float)
     inside = np.maximum(epsilon - d, 0.0)  # how far inside the margin
     quadratic = inside <= epsilon
@@ -144,7 +138,7 @@ class ObstacleCost:
         if not isinstance(problem, TrajectoryProblem):
             raise ValueError(f"problem must be a TrajectoryProblem, got {type(problem).__name__}")
         self.problem = problem
-        self.epsilon = _positive(epsilon, "epsilon", "the margin in metres")
+        self.epsilon = positive(epsilon, "epsilon", "the margin in metres")
         if isinstance(resolution, bool) or not isinstance(resolution, int | np.integer):
             raise ValueError(f"resolution must be a whole number >= 1, got {resolution!r}")
         if resolution < 1:

@@ -61,6 +61,7 @@ from labkit.geometry.symbolic_distance import sphere_plane, sphere_rounded_box
 from labkit.returns import register_return_type
 from labkit.trajopt.dynamics import SymbolicDynamics
 from labkit.trajopt.problem import TrajectoryProblem, finite_differences
+from labkit.validation import positive
 
 __all__ = [
     "ConvexStep",
@@ -246,16 +247,6 @@ class _NumpyRows:
         return values
 
 
-def _positive(value, what: str, unit: str) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{what} must be a positive number ({unit}), got {value!r}") from error
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{what} must be a positive number ({unit}), got {value!r}")
-    return value
-
-
 class TrajectoryProgram:
     """The transcription of a :class:`TrajectoryProblem` over the knots ``Q`` (N+1, 7)
     (module docstring).
@@ -294,8 +285,8 @@ class TrajectoryProgram:
                 f"problem must be a labkit.trajopt.TrajectoryProblem, got {type(problem).__name__}"
             )
         self.problem = problem
-        self.margin = _positive(margin, "margin", "m")
-        self.near = _positive(near, "near", "m")
+        self.margin = positive(margin, "margin", "m")
+        self.near = positive(near, "near", "m")
         self.keep = float(keep)
         if not 0 <= self.keep < 1:
             raise ValueError(f"keep must be in [0, 1), got {keep!r}")
@@ -503,7 +494,7 @@ class TrajectoryProgram:
 
     def merit(self, Q, penalty: float) -> float:
         """TrajOpt's l1 merit ``f(Q) + penalty · violation(Q)``."""
-        penalty = _positive(penalty, "penalty", "a weight")
+        penalty = positive(penalty, "penalty", "a weight")
         return self.cost(Q) + penalty * self.violation(Q)
 
     # ------------------------------------------------------------ linearisation
@@ -596,8 +587,8 @@ class TrajectoryProgram:
         minimum is the model's merit (:attr:`ConvexStep.predicted_merit`).
         """
         started = time.perf_counter()
-        radius = _positive(radius, "radius", "rad")
-        penalty = _positive(penalty, "penalty", "a weight")
+        radius = positive(radius, "radius", "rad")
+        penalty = positive(penalty, "penalty", "a weight")
         problem, n, dt = self.problem, self.knots, self.dt
         Q = self._check(Q)
         x = Q.ravel()
@@ -900,7 +891,7 @@ class _IpoptRound:
         obstacles = program.row_obstacle[ri]
         # the constraint rows: one per sphere row, or one per (point, obstacle) group;
         # (group_point, group_column) say where each row's multiplier goes between rounds
-        self.soft = None if soft is None else _positive(soft, "soft", "1/m")
+        self.soft = None if soft is None else positive(soft, "soft", "1/m")
         if self.soft is None:
             self.group = np.arange(self.R)
             self.group_point, self.group_column = np.asarray(pi), np.asarray(ri)
@@ -1394,7 +1385,7 @@ def solve_ipopt(
     problem, n = program.problem, program.knots
     Q0 = problem.check_positions(initial, "initial").copy()
     Q0[0] = problem.start
-    near = _positive(near, "near", "m")
+    near = positive(near, "near", "m")
     a, b, s = program.point_a.copy(), program.point_b.copy(), program.point_s.copy()
     active = np.zeros((len(a), program.geometry.size), dtype=bool)
     nx = _NDOF * (n + 1)
