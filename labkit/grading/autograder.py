@@ -63,7 +63,7 @@ fi
 python3 -m venv "$ROOT/labkit-venv"
 "$ROOT/labkit-venv/bin/python" -m pip install --no-cache-dir --upgrade pip || true
 "$ROOT/labkit-venv/bin/python" -m pip install --no-cache-dir --no-compile "$SOURCE"
-# Two caches written once into the image, side by side (2 cores: 62 s -> 48 s in all, idle):
+# Two caches written once into the image, side by side (2 cores: 62 s -> 46 s in all, idle):
 # the installed packages' bytecode, which pip would write one file at a time (16 s), and numba's
 # compiled passes of labkit, next to the sources (15 s); without them every submission would
 # compile both again in each grading process.

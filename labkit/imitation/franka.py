@@ -711,8 +711,7 @@ def drive_hand(
     for name, value in (("plane_gain", plane_gain), ("orientation_gain", orientation_gain)):
         positive(value, name, "1/s")
     damping = positive(damping, "damping", "m/s per rad/s")
-    if not (isinstance(settle, int | float) and math.isfinite(settle) and settle >= 0):
-        raise ValueError(f"settle must be a number of seconds >= 0, got {settle!r}")
+    settle = positive(settle, "settle", "seconds", zero=True)
     waiting = round(settle / dt)
     _velocity(field, start)  # a wrong field fails here, before anything moves
     x_start = plane.to_world(start)

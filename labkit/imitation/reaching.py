@@ -121,9 +121,7 @@ class ReachingTask:
         for name in ("dt", "tolerance", "gain", "speed", "posture_gain", "damping"):
             positive(getattr(self, name), f"ReachingTask.{name}")
         for name in ("start_noise", "margin"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"ReachingTask.{name} must be a number ≥ 0, got {value!r}")
+            positive(getattr(self, name), f"ReachingTask.{name}", zero=True)
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer):
             raise TypeError(f"ReachingTask.horizon must be an int, got {self.horizon!r}")
         if self.horizon < 1:

@@ -47,7 +47,6 @@ every duration.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -277,10 +276,7 @@ class TrajectoryObjective:
                 f"obstacles must be an ObstacleCost, got {type(self.obstacles).__name__}"
             )
         for name in ("obstacle_weight", "smoothness_weight"):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a number >= 0, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, positive(getattr(self, name), name, zero=True))
         if self.order not in (1, 2):
             raise ValueError(f"order must be 1 or 2, got {self.order!r}")
 

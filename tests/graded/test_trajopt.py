@@ -804,22 +804,29 @@ def test_chomp_other_problems(trajopt):
     _check_chomp(trajopt, TABLE_WALL, "straight")
 
 
+def _stomp_iterates(trajopt, problem, initial, seed: int, iterations: int, costs, **options):
+    """The submission's stomp from ``initial`` with a generator seeded ``seed``, its iterates
+    checked for shape, the first iterate and the fixed ends."""
+    result = _untouched(
+        trajopt,
+        "stomp",
+        problem,
+        initial.copy(),
+        np.random.default_rng(seed),
+        iterations=iterations,
+        costs=costs,
+        **options,
+    )
+    return _iterates(result, "stomp", problem, iterations, initial)
+
+
 def _check_stomp(trajopt, name, start: str, seed: int) -> None:
     from labkit.trajopt import TrajectoryObjective, smoothness
 
     with _graded_with(trajopt, "acceleration_matrix"):
         problem, costs = _franka(name)
         initial = _initial(name, start)
-        result = _untouched(
-            trajopt,
-            "stomp",
-            problem,
-            initial.copy(),
-            np.random.default_rng(seed),
-            iterations=STOMP_ITERATIONS,
-            costs=costs,
-        )
-        iterates = _iterates(result, "stomp", problem, STOMP_ITERATIONS, initial)
+        iterates = _stomp_iterates(trajopt, problem, initial, seed, STOMP_ITERATIONS, costs)
         label = (
             f"{problem.name} from the {'straight line' if start == 'straight' else 'warm start'}"
         )
@@ -999,17 +1006,7 @@ def _check_stomp_rule(trajopt, seed: int, iterations: int, **options) -> None:
         sensitivity = options.get("sensitivity", 10.0)
         control_weight = options.get("control_weight", 1.0)
         stand_in, seen = _recording(costs)
-        result = _untouched(
-            trajopt,
-            "stomp",
-            problem,
-            initial.copy(),
-            np.random.default_rng(seed),
-            iterations=iterations,
-            costs=stand_in,
-            **options,
-        )
-        iterates = _iterates(result, "stomp", problem, iterations, initial)
+        iterates = _stomp_iterates(trajopt, problem, initial, seed, iterations, stand_in, **options)
         objective = TrajectoryObjective(costs, 1.0, control_weight, 2)
         where = f"stomp (seed {seed}, {rollouts} rollouts, h = {sensitivity:g})"
         for k, trials in enumerate(_rollouts_of(seen, iterates, rollouts)):
