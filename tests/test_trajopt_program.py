@@ -1,4 +1,4 @@
-"""``labkit.trajopt.program`` and ``labkit.trajopt.franka``: the Franka trajectory programme.
+"""``labkit.trajopt.program``, its solvers (``convex``, ``ipopt``) and ``labkit.trajopt.franka``.
 
 The programme's numbers are checked against independent ones: the torques against
 ``mj_inverse`` (through ``TrajectoryProblem.torques``), the Jacobians of the convex
@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 
 from labkit.submission import ROOT
+from labkit.trajopt.convex import _clearance_rows, _torque_linearisation
 from labkit.trajopt.franka import PROBLEMS, SHOWN, FrankaTrajectory, trajectory_problem, warm_start
-from labkit.trajopt.program import TrajectoryProgram, solve_ipopt
+from labkit.trajopt.ipopt import solve_ipopt
+from labkit.trajopt.program import TrajectoryProgram
 from labkit.trajopt.verify import verify_trajectory
 
 
@@ -125,7 +127,7 @@ def test_clearance_jacobians_match_central_differences(table):
     mask = np.zeros((program.points, program.geometry.size), dtype=bool)
     rng = np.random.default_rng(3)
     mask[rng.integers(0, program.points, 40), rng.integers(0, program.geometry.size, 40)] = True
-    values, J, (pi, ri) = program._clearance_rows(guess, points, mask)
+    values, J, (pi, ri) = _clearance_rows(program, guess, points, mask)
     direction = rng.normal(size=guess.shape) * 1e-6
     plus = program.clearances(guess + direction)[pi, ri]
     minus = program.clearances(guess - direction)[pi, ri]
@@ -135,7 +137,7 @@ def test_clearance_jacobians_match_central_differences(table):
 
 def test_torque_jacobian_matches_central_differences(table):
     problem, program, guess = table
-    tau, J = program._torque_linearisation(guess)
+    tau, J = _torque_linearisation(program, guess)
     np.testing.assert_allclose(tau, problem.torques(guess), atol=1e-9)
     direction = np.random.default_rng(4).normal(size=guess.shape) * 1e-6
     numeric = (problem.torques(guess + direction) - problem.torques(guess - direction)) / 2
@@ -197,7 +199,7 @@ def test_ipopt_derivatives_match_central_differences(table, torque_knots, rate_k
     minimum per point and obstacle (β = 50 /m spreads the weights over many spheres)."""
     import casadi as ca
 
-    from labkit.trajopt.program import _IpoptRound
+    from labkit.trajopt.ipopt_round import _IpoptRound
 
     problem, program, guess = table
     C = program.clearances(guess)

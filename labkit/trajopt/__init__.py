@@ -14,8 +14,15 @@
   by ``mj_inverse``, collisions with MuJoCo between the knots), and
   :func:`trajectory_report` (peak torque, length, jerk, clearance);
 - :mod:`~labkit.trajopt.program` — :class:`TrajectoryProgram`, the transcription of a
-  problem (cost, every constraint's violation, the ℓ1 merit, TrajOpt's convex subproblem)
-  and :func:`solve_ipopt`, IPOPT warm-started on it;
+  problem (cost, every constraint's violation, the ℓ1 merit);
+- :mod:`~labkit.trajopt.convex` — SCP's convex step: TrajOpt's convex subproblem
+  (:meth:`TrajectoryProgram.convex_step`, :class:`ConvexStep`) and :class:`ScpResult`;
+- :mod:`~labkit.trajopt.ipopt` — :func:`solve_ipopt`, IPOPT warm-started on the programme,
+  round by round, with :mod:`~labkit.trajopt.ipopt_round` (one round's rows, Jacobian and
+  Lagrangian Hessian in numpy) and :mod:`~labkit.trajopt.ipopt_callback` (handed to
+  ``nlpsol`` as Callbacks);
+- :mod:`~labkit.trajopt.casadi_numpy` — CasADi Functions evaluated on numpy buffers, and
+  sparsity patterns and matrices from numpy and scipy;
 - :mod:`~labkit.trajopt.franka` — the named Franka problems of the notebook and the graded
   tests (:func:`trajectory_problem`) and their stored RRT-Connect warm starts
   (:func:`warm_start`);
@@ -30,6 +37,7 @@
 """
 
 from labkit.trajopt.cartesian import CartesianLine, line_targets, manipulability, pose_error
+from labkit.trajopt.convex import ConvexStep, ScpResult
 from labkit.trajopt.costs import (
     ObstacleCost,
     ObstacleTerms,
@@ -40,6 +48,7 @@ from labkit.trajopt.costs import (
 from labkit.trajopt.dynamics import SymbolicDynamics
 from labkit.trajopt.execute import Execution, execute
 from labkit.trajopt.franka import trajectory_problem, warm_start
+from labkit.trajopt.ipopt import IpoptResult, solve_ipopt
 from labkit.trajopt.planar import Disc, PlanarProblem, offset_disc_problem
 from labkit.trajopt.polynomial import PiecewisePolynomial, Polynomial
 from labkit.trajopt.problem import (
@@ -48,13 +57,7 @@ from labkit.trajopt.problem import (
     finite_differences,
     interval_velocities,
 )
-from labkit.trajopt.program import (
-    ConvexStep,
-    IpoptResult,
-    ScpResult,
-    TrajectoryProgram,
-    solve_ipopt,
-)
+from labkit.trajopt.program import TrajectoryProgram
 from labkit.trajopt.verify import TrajectoryReport, trajectory_report, verify_trajectory
 
 __all__ = [
