@@ -13,7 +13,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 import labkit  # noqa: E402
-from labkit.imitation.franka import DrawingPlane, drive_hands  # noqa: E402
+from labkit.imitation.drawing import DrawingPlane, drive_hands  # noqa: E402
 from labkit.viz import imitation  # noqa: E402
 
 W, H = 240, 180

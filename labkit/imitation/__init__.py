@@ -12,8 +12,10 @@
 - :mod:`~labkit.imitation.gmm` — :class:`Gmm` (a checked Gaussian mixture) and :class:`GmmFit`;
 - :mod:`~labkit.imitation.lyapunov` — a quadratic Lyapunov function fitted to demonstrations;
 - :mod:`~labkit.imitation.obstacles` — :class:`Ellipse` and its Γ function for modulation;
-- :mod:`~labkit.imitation.franka` — 2-D motions drawn by the Franka's hand on a plane
-  (:func:`drive_hand`), and the correspondence problem (:func:`closest_motion`);
+- :mod:`~labkit.imitation.drawing` — 2-D motions drawn by the Franka's hand on a plane
+  (:func:`~labkit.imitation.drawing.drive_hand`);
+- :mod:`~labkit.imitation.correspondence` — the correspondence problem, the Franka joint path
+  closest to a demonstrated hand path (:func:`~labkit.imitation.correspondence.closest_motion`);
 - :mod:`~labkit.imitation.what_to_imitate` — the metrics of what to imitate (target,
   direction, speed, posture);
 - :mod:`~labkit.imitation.reaching` — a Franka reaching task, its expert and rollouts, for

@@ -1,10 +1,10 @@
 """Pictures of notebook 04: learned 2-D fields as streamlines, and the Franka drawing them.
 
 * :func:`streamlines` — a matplotlib streamplot of a field ``ẋ = f(x)`` (mm, mm/s) over a box,
-  with demonstrations and rollouts drawn on it (:class:`~labkit.imitation.franka.HandRun`:
+  with demonstrations and rollouts drawn on it (:class:`~labkit.imitation.drawing.HandRun`:
   what the arm drew solid, the field's ideal path from the same start dotted);
-* :func:`drawing_video` — a video of :class:`~labkit.imitation.franka.HandRun` s on the arm,
-  one after the other: the sheet of the :class:`~labkit.imitation.franka.DrawingPlane`, the
+* :func:`drawing_video` — a video of :class:`~labkit.imitation.drawing.HandRun` s on the arm,
+  one after the other: the sheet of the :class:`~labkit.imitation.drawing.DrawingPlane`, the
   target, the pen's trace growing, earlier runs' traces kept in their colours, seen through
   a translucent hand;
 * :func:`drawing_camera` — the default camera of that video: over the pen's side of the
@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 from matplotlib.axes import Axes
 
-from labkit.imitation.franka import DrawingPlane, Field, HandRun
+from labkit.imitation.drawing import DrawingPlane, Field, HandRun
 from labkit.robots import FrankaArm
 from labkit.viz import cameras
 from labkit.viz._renderers import add_marker, renderer
@@ -68,7 +68,7 @@ def _as_runs(runs) -> list[HandRun]:
     if not runs or wrong:
         raise TypeError(
             "runs must be a HandRun or a non-empty sequence of them "
-            f"(labkit.imitation.franka.drive_hand), got {wrong or 'nothing'}"
+            f"(labkit.imitation.drawing.drive_hand), got {wrong or 'nothing'}"
         )
     return runs
 
