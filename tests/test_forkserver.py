@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from labkit.grading import forkserver
+from labkit.grading import forking, forkserver
 from labkit.grading.process import Child
 from labkit.grading.runner import grade
 from labkit.grading.stream import EventPipe
@@ -90,7 +90,7 @@ def _run(folder: Path, server, end: str = "", kill: bool = False):
         )
     finally:
         os.close(pipe.write_fd)
-    forked = child.proc.__class__.__name__ == "_Forked"
+    forked = isinstance(child.proc, forking.Forked)
     if kill:
         while b"probe ran" not in b"".join(child.tail):
             assert child.proc.poll() is None, child.output()

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.grading import checks, interface, isolation, wire
+from labkit.grading import checks, forking, interface, isolation, template, wire
 from labkit.grading.autograder import validate_results
 from labkit.grading.patch import apply_patch
 from labkit.grading.runner import GradeReport, _run, collect
@@ -206,12 +206,27 @@ def test_grading_twice_in_parallel_gives_the_same_result(tmp_path):
 
 
 # ---------------------------------------------------------------- worker
-@pytest.fixture
-def session(tmp_path):
-    """A session on a submission with probes, in this process (as the plugin runs it)."""
+@pytest.fixture(scope="module")
+def worker_template():
+    """A worker template (labkit.grading.template) for the session fixture's forked workers."""
+    started = template.WorkerTemplate(["warmup"], ROOT)
+    yield started
+    started.close()
+
+
+@pytest.fixture(params=["fresh", "forked"])
+def session(request, tmp_path, monkeypatch):
+    """A session on a submission with probes, in this process (as the plugin runs it), whose
+    worker starts fresh or is forked from a template (as in a run forked by a fork server)."""
+    monkeypatch.delenv(template.ENV_VAR, raising=False)
+    if request.param == "forked":
+        fd = os.dup(request.getfixturevalue("worker_template").fd)
+        monkeypatch.setenv(template.ENV_VAR, str(fd))
+    template.connected.cache_clear()
+    held = template.connected()
     (tmp_path / "probe.py").write_text(
         "import importlib.util, os, sys\n"
-        "import labkit.grading.feedback\n"
+        "import labkit, labkit.grading.feedback\n"
         "labkit.grading.feedback.describe = None  # patches the worker's copy only\n"
         "try:\n"
         "    import labkit.grading.checks  # refused: the grader's checks stay with the grader\n"
@@ -219,9 +234,16 @@ def session(tmp_path):
         "except ImportError:\n"
         "    CHECKS = False\n"
         "LIMIT = 3\n"
+        "def _kind(fd):\n"
+        "    try:\n"
+        "        return os.readlink(f'/proc/self/fd/{fd}').partition(':')[0]\n"
+        "    except OSError:\n"
+        "        return ''\n"
         "def environment():\n"
         "    return {'path': list(sys.path), 'cwd': os.getcwd(), 'env': sorted(os.environ),\n"
-        "            'solutions': importlib.util.find_spec('solutions') is not None}\n"
+        "            'solutions': importlib.util.find_spec('solutions') is not None,\n"
+        "            'sockets': [fd for fd in os.listdir('/proc/self/fd') if _kind(fd) == 'socket'],\n"
+        "            'writes_labkit': os.access(os.path.dirname(labkit.__file__), os.W_OK)}\n"
         "def echo(*args, **kwargs):\n"
         "    return [args, kwargs]\n"
         "def arm_state(arm, extra=None):\n"
@@ -274,13 +296,19 @@ def session(tmp_path):
     )
     session = isolation.Session(str(tmp_path), memory_limit=MEMORY_MB * 2**20)
     yield session
+    if session.worker is not None:  # the worker is the one the parameter names
+        assert isinstance(session.worker.proc, forking.Forked) == (request.param == "forked")
     session.close()
+    if held is not None:
+        held.close()
+    template.connected.cache_clear()
 
 
 def test_the_worker_cannot_reach_the_grader_or_the_solutions(session):
     probe = session.module("probe")
     found = probe.environment()
     assert not found["solutions"]
+    assert found["sockets"] == []  # nothing of a template's or a fork server's
     assert str(ROOT) not in found["path"] and found["cwd"] != str(ROOT)
     assert not any(p.startswith(str(ROOT / "labkit")) for p in found["path"])
     assert "LABKIT_SUBMISSION" in found["env"] and "PYTEST_CURRENT_TEST" not in found["env"]
@@ -315,7 +343,17 @@ def test_a_worker_of_another_user_loads_the_compiled_passes_too(session, monkeyp
         if sandbox.worker_user() is None:
             pytest.skip("no other user can run this Python here")
         session.close()
+        own = None
+        if template.connected() is not None:  # a template started for that user
+            own = template.WorkerTemplate(["warmup"], ROOT)
+            monkeypatch.setenv(template.ENV_VAR, str(os.dup(own.fd)))
+            template.connected.cache_clear()
         assert session.module("probe").compiled_passes() == [(1, 0)] * 3
+        assert not session.module("probe").environment()["writes_labkit"]
+        if own is not None:
+            session.close()
+            template.connected().close()
+            own.close()
     finally:
         sandbox.worker_user.cache_clear()
 
@@ -335,7 +373,7 @@ def test_values_come_back_plain(session):
     with pytest.raises(KeyError) as caught:  # a built-in type, raised again in the grader
         probe.fail()
     assert caught.value.feedback() == (
-        "your code raised KeyError: 'no such key' (probe.py, line 25)"
+        "your code raised KeyError: 'no such key' (probe.py, line 32)"
     )
 
 

@@ -18,7 +18,10 @@ would have been: a session and process group of its own, standard input from ``/
 standard output and error into the grader's pipe, no descriptors but the ones passed, the
 run's environment, working directory and arguments, and the interpreter's normal exit
 (``atexit``, the exit code). It differs from a fresh process only in what it has already
-imported and compiled. The server never imports a submission, the exercises or the reference, nor a
+imported and compiled, and, where the files hold graded tests and submissions run isolated,
+in one more descriptor: the control socket of the server's worker template
+(:mod:`labkit.grading.template`), named by ``LABKIT_TEMPLATE_FD``, from which the run's
+student workers are forked. The server never imports a submission, the exercises or the reference, nor a
 module that pytest would rewrite the assertions of (a test file, a conftest, the plugin):
 where the preload did, or failed, the server is not used and the runs start fresh.
 
@@ -30,20 +33,18 @@ wrong answers) and are reused by later calls on the same test files.
 
 from __future__ import annotations
 
-import ast
 import contextlib
 import gc
 import json
 import os
-import select
-import signal
 import socket
-import subprocess
 import sys
 import threading
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+from labkit.grading import forking
+from labkit.grading.forking import Forked
 from labkit.grading.process import Child
 
 __all__ = ["PER_RUN", "ForkServer", "enabled", "keeping", "kept", "serving"]
@@ -54,7 +55,6 @@ PER_RUN = ("LABKIT_SUBMISSION", "LABKIT_ISOLATION", "LABKIT_TIME_SCALE")
 #: the exercises, the reference, and what pytest rewrites the assertions of
 _REFUSED = ("_labkit_submission_", "exercises", "solutions", "test_", "conftest")
 _PLUGIN = "labkit.grading.plugin"
-_MESSAGE = 1 << 20
 #: how long (s) the server may take to import before the runs start fresh instead
 START_LIMIT = 120.0
 
@@ -76,46 +76,6 @@ def enabled() -> bool:
 
 
 # ------------------------------------------------------------------ the grader's side
-class _Forked:
-    """The :class:`subprocess.Popen`-like handle of a forked run (``pid``, ``stdout``,
-    ``returncode``, :meth:`poll`, :meth:`wait`, :meth:`kill`): its exit status comes from the
-    server, which reaps it."""
-
-    def __init__(self, args: list[str], pid: int, stdout, status: socket.socket):
-        self.args, self.pid, self.stdout = args, pid, stdout
-        self.returncode: int | None = None
-        self._status = status
-
-    def _check(self, timeout: float | None) -> bool:
-        if self.returncode is not None:
-            return True
-        self._status.settimeout(timeout)
-        try:
-            data = self._status.recv(4096)
-        except (BlockingIOError, TimeoutError):
-            return False
-        if data:
-            self.returncode = int(json.loads(data)["exit"])
-        else:  # the server died first: the status is lost, and the run goes with it
-            self.kill()
-            self.returncode = -signal.SIGKILL
-        self._status.close()
-        return True
-
-    def poll(self) -> int | None:
-        self._check(0.0)
-        return self.returncode
-
-    def wait(self, timeout: float | None = None) -> int:
-        if not self._check(timeout):
-            raise subprocess.TimeoutExpired(self.args, timeout)
-        return self.returncode
-
-    def kill(self) -> None:
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(self.pid, signal.SIGKILL)
-
-
 class ForkServer:
     """A server process that has imported what the pytest runs on ``files`` import (see the
     module docstring); :meth:`spawn` forks a run from it."""
@@ -140,7 +100,7 @@ class ForkServer:
             theirs.close()
         self._control.settimeout(START_LIMIT)
         try:
-            reply = json.loads(self._control.recv(_MESSAGE) or b'{"error": "exited"}')
+            reply = json.loads(self._control.recv(forking.MESSAGE) or b'{"error": "exited"}')
         except (OSError, ValueError) as error:
             reply = {"error": repr(error)}
         self._control.settimeout(None)
@@ -165,30 +125,16 @@ class ForkServer:
             and _without_per_run(env) == _without_per_run(self.env)
         )
 
-    def spawn(self, command: Sequence[str], cwd, env: dict[str, str], pass_fds=()) -> _Forked:
+    def spawn(
+        self, command: Sequence[str], cwd, env: dict[str, str], pass_fds=(), **popen
+    ) -> Forked:
         """Fork the run of ``command`` (see :meth:`accepts`); its output goes to a new pipe."""
-        read, write = os.pipe()
-        status, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        request = {"argv": list(command[3:]), "cwd": str(cwd), "env": env, "fds": list(pass_fds)}
-        try:
-            with self._lock:
-                socket.send_fds(
-                    self._control,
-                    [json.dumps(request).encode()],
-                    [write, theirs.fileno(), *pass_fds],
-                )
-            status.settimeout(START_LIMIT)
-            reply = json.loads(status.recv(4096) or b'{"error": "the fork server exited"}')
-        except (OSError, ValueError) as error:
-            reply = {"error": repr(error)}
-        finally:
-            os.close(write)
-            theirs.close()
-        if "pid" not in reply:
-            os.close(read)
-            status.close()
-            raise OSError(f"the fork server could not start the run: {reply.get('error')}")
-        return _Forked(list(command), int(reply["pid"]), open(read, "rb"), status)
+        if popen:
+            raise OSError(f"a forked run cannot take {', '.join(popen)}")
+        message = {"argv": list(command[3:]), "cwd": str(cwd), "env": env, "fds": list(pass_fds)}
+        return forking.request(
+            self._control, self._lock, message, pass_fds, list(command), START_LIMIT
+        )
 
     def close(self) -> None:
         """Stop the server (its runs go on to their end)."""
@@ -256,19 +202,6 @@ def serving(files: Sequence[Path], root: Path, env: dict[str, str]) -> Iterator[
 
 
 # ------------------------------------------------------------------- the server's side
-def _top_imports(path: Path) -> list[tuple[str, list[str]]]:
-    """The absolute imports at the top level of the file (``(module, names)``)."""
-    if not path.is_file():
-        return []
-    found = []
-    for node in ast.parse(path.read_text(), str(path)).body:
-        if isinstance(node, ast.Import):
-            found += [(alias.name, []) for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            found.append((node.module, [a.name for a in node.names if a.name != "*"]))
-    return found
-
-
 def _preload(files: Sequence[str]) -> list[str]:
     import importlib.util
 
@@ -280,7 +213,7 @@ def _preload(files: Sequence[str]) -> list[str]:
         sources.append(Path(spec.origin))
     done = []
     for source in sources:
-        for module, names in _top_imports(source):
+        for module, names in forking.top_imports(source):
             if module == _PLUGIN or module.startswith(_REFUSED) or module in done:
                 continue
             __import__(module, fromlist=names)
@@ -294,7 +227,8 @@ def _preload(files: Sequence[str]) -> list[str]:
 
 
 def _main(config: dict) -> None:
-    """The server: preload, say so, then fork a child per request until the grader closes."""
+    """The server: preload, say so, start the worker template, then fork a child per request
+    until the grader closes."""
     control = socket.socket(fileno=config["control"])
     try:
         preloaded = _preload(config["preload"])
@@ -303,98 +237,48 @@ def _main(config: dict) -> None:
         return
     gc.collect()
     gc.freeze()  # the children share these pages with the server instead of copying them
+    template = _start_template(config["preload"])
     control.send(json.dumps({"ready": True, "preloaded": preloaded}).encode())
-    run = _serve(control)
+    run = forking.serve(control)
     if run is not None:
-        _become(*run)
+        _become(*run, template)
+    elif template is not None:
+        template.close(wait=10.0)  # reaped here once its workers are done
 
 
-def _serve(control: socket.socket):
-    """Fork the requests from ``control``; in a child, return its ``(request, fds)``."""
-    wake_read, wake_write = os.pipe()
-    for fd in (wake_read, wake_write):
-        os.set_blocking(fd, False)
-    signal.set_wakeup_fd(wake_write)
-    signal.signal(signal.SIGCHLD, lambda *_: None)
-    children: dict[int, socket.socket] = {}
-    while True:
-        readable, _, _ = select.select([control, wake_read], [], [])
-        with contextlib.suppress(BlockingIOError):
-            os.read(wake_read, 4096)
-        _reap(children)
-        if control not in readable:
-            continue
-        try:
-            message, fds, _, _ = socket.recv_fds(control, _MESSAGE, 64)
-        except OSError:
-            message, fds = b"", []
-        if not message:  # the grader closed: stop (the runs are the grader's to end)
-            return None
-        status = socket.socket(fileno=fds[1])
-        try:
-            pid = os.fork()
-        except OSError as error:
-            status.send(json.dumps({"error": str(error)}).encode())
-            pid = -1
-        if pid == 0:  # the run: nothing of the server's stays open in it
-            signal.signal(signal.SIGCHLD, signal.SIG_DFL)
-            signal.set_wakeup_fd(-1)
-            for sock in [control, status, *children.values()]:
-                sock.close()
-            os.close(wake_read)
-            os.close(wake_write)
-            return json.loads(message), [fds[0], *fds[2:]]
-        for fd in [fds[0], *fds[2:]]:
-            os.close(fd)
-        if pid > 0:
-            status.send(json.dumps({"pid": pid}).encode())
-            children[pid] = status
-        else:
-            status.close()
+def _start_template(files: Sequence[str]):
+    """The worker template for the topics of the graded test files among ``files`` (see
+    :mod:`labkit.grading.template`), or None where workers start fresh."""
+    from labkit.grading import process, template
+
+    topics = [
+        path.stem.removeprefix("test_")
+        for path in map(Path, files)
+        if path.parent.name == "graded" and path.stem.startswith("test_")
+    ]
+    if not (topics and process.isolation_enabled() and template.enabled()):
+        return None
+    try:
+        return template.WorkerTemplate(topics, Path.cwd())
+    except OSError as error:
+        print(f"labkit: no worker template: {error}", flush=True)
+        return None
 
 
-def _reap(children: dict[int, socket.socket]) -> None:
-    while children:
-        try:
-            pid, status = os.waitpid(-1, os.WNOHANG)
-        except ChildProcessError:
-            return
-        if pid == 0:
-            return
-        sock = children.pop(pid, None)
-        if sock is not None:
-            with contextlib.suppress(OSError):
-                sock.send(json.dumps({"exit": os.waitstatus_to_exitcode(status)}).encode())
-            sock.close()
-
-
-def _become(request: dict, fds: list[int]) -> None:
-    """In the forked child: become ``python -m pytest ARGV`` as :class:`Child` starts it."""
-    import fcntl  # here: Windows has none, and imports this module too
+def _become(request: dict, fds: list[int], template) -> None:
+    """In the forked child: become ``python -m pytest ARGV`` as :class:`Child` starts it, with
+    the worker template's control socket (if any) named by ``LABKIT_TEMPLATE_FD``."""
     import runpy
 
-    os.setsid()
-    output, passed = fds[0], fds[1:]
+    from labkit.grading.template import ENV_VAR
+
+    keep = [template.fd] if template is not None else []
     # only what the run is given stays open, each at the number the grader gave it
-    keep = {output, *passed}
-    for name in os.listdir("/proc/self/fd"):
-        fd = int(name)
-        if fd > 2 and fd not in keep:
-            with contextlib.suppress(OSError):
-                os.close(fd)
-    floor = max([*request["fds"], *keep, 2]) + 1
-    moved = [fcntl.fcntl(fd, fcntl.F_DUPFD, floor) for fd in [output, *passed]]
-    for fd in keep:
-        os.close(fd)
-    # standard input is the server's, /dev/null
-    os.dup2(moved[0], 1)
-    os.dup2(moved[0], 2)
-    for fd, target in zip(moved[1:], request["fds"], strict=True):
-        os.dup2(fd, target)
-    for fd in moved:
-        os.close(fd)
-    os.chdir(request["cwd"])
-    os.environ.clear()
-    os.environ.update(request["env"])  # sys.path[0] is the folder already (BOOT, accepts)
+    kept = forking.adopt(request, fds, keep)  # standard input is the server's, /dev/null
+    if template is not None:
+        template.forget()
+    # sys.path[0] is the folder already (BOOT, accepts)
+    if kept:
+        os.environ[ENV_VAR] = str(kept[0])
     sys.argv = ["-m", *request["argv"]]
     runpy.run_module("pytest", run_name="__main__", alter_sys=True)

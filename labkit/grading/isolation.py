@@ -40,7 +40,8 @@ memory, flooding its output — can touch how the grader scores.
   parameters differ gets a clear message when a test uses it.
 
 The pieces, one module each: :mod:`~labkit.grading.sandbox` (the worker's
-folders, user and process), :mod:`~labkit.grading.calls` (pickling one call's
+folders, user and process), :mod:`~labkit.grading.template` (workers forked from a
+process that has done their imports), :mod:`~labkit.grading.calls` (pickling one call's
 arguments), :mod:`~labkit.grading.session` (requests, callbacks, effects,
 answers), :mod:`~labkit.grading.proxies` (what the tests hold) and, inside the
 worker, :mod:`labkit.grading.worker`. This module gathers their public names.

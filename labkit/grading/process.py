@@ -30,7 +30,8 @@ class Child:
     ``total`` counts every byte read, so :meth:`output` can return only what came after
     a mark. On POSIX the child leads a session of its own and :meth:`kill_group` kills it
     with everything it started. With a ``server`` (:class:`~labkit.grading.forkserver.ForkServer`)
-    that accepts the command, the child is forked from it instead of started fresh.
+    that accepts the command, the child is forked from it instead of started fresh (with
+    ``fresh=False``, only forked: :class:`OSError` where the server cannot).
     """
 
     def __init__(
@@ -42,6 +43,7 @@ class Child:
         tail: int,
         pass_fds: Sequence[int] = (),
         server=None,
+        fresh: bool = True,
         **popen,
     ):
         self.limit = tail
@@ -56,9 +58,13 @@ class Child:
         self.proc = None
         if server is not None and server.accepts(command, cwd, env):
             try:  # forked from a server that has done the imports (labkit.grading.forkserver)
-                self.proc = server.spawn(command, cwd, env, pass_fds)
+                self.proc = server.spawn(command, cwd, env, pass_fds, **popen)
             except OSError:
+                if not fresh:
+                    raise
                 self.proc = None
+        elif not fresh:
+            raise OSError("the server does not start this command")
         if self.proc is None:
             self.proc = subprocess.Popen(
                 command,

@@ -41,6 +41,7 @@ from labkit.grading.forkserver import ForkServer, keeping, serving
 from labkit.grading.process import Child, isolation_enabled
 from labkit.grading.report import CollectedTest, GradeReport, GradingError, TestResult
 from labkit.grading.stream import event_channel
+from labkit.grading.template import ENV_VAR as TEMPLATE_FD
 from labkit.submission import ENV_VAR, ROOT
 
 __all__ = [
@@ -105,6 +106,7 @@ def _environment(submission: str | None, scale: float) -> dict[str, str]:
     for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         env.setdefault(name, "1")
     env.pop(ENV_VAR, None)
+    env.pop(TEMPLATE_FD, None)  # a descriptor of this process's, not the run's
     if submission is not None:
         env[ENV_VAR] = submission
     return env

@@ -36,6 +36,7 @@ __all__ = [
     "protect_process",
     "release_core",
     "site_folders",
+    "worker_environment",
     "worker_user",
 ]
 
@@ -80,18 +81,33 @@ class Staging:
     home: Path
 
     @classmethod
-    def create(cls, root: Path, source: Path) -> Staging:
+    def create(
+        cls, root: Path, source: Path | None, *, library: bool = True, for_worker_user: bool = True
+    ) -> Staging:
+        """Copy ``source``'s ``.py`` files (none where ``source`` is None) and, with
+        ``library``, labkit and the models (a worker forked from a template has them
+        already). With ``for_worker_user`` the worker's user (:func:`worker_user`) may read
+        all of it and write ``home/`` (and numba's ``__pycache__``)."""
         base = Path(tempfile.mkdtemp(prefix="labkit-worker-"))
         lib, submission, home = base / "lib", base / "submission", base / "home"
-        _copy_sources(root / "labkit", lib / "labkit")
-        models = Path(os.environ.get("LABKIT_MODELS", root / "models"))
-        _copy_sources(models.resolve(), lib / "models")  # ~100 KB; readable by any worker user
+        if library:
+            # where the graded tests brought in the compiled passes, they run here first
+            # (compiled, or loaded from numba's cache), so that the copy holds the cache and
+            # the worker never compiles; the warm-up's tests never import them, and its first
+            # check in a fresh release took 22 s with the compiling, 3 s without
+            compiled = sys.modules.get("labkit.geometry.compiled")
+            if compiled is not None:
+                compiled.warm_up()
+            _copy_sources(root / "labkit", lib / "labkit")
+            models = Path(os.environ.get("LABKIT_MODELS", root / "models"))
+            _copy_sources(models.resolve(), lib / "models")  # ~100 KB; readable by any worker user
         submission.mkdir()
         home.mkdir()
-        for path in sorted(source.glob("*.py")) if source.is_dir() else []:
+        files = sorted(source.glob("*.py")) if source is not None and source.is_dir() else []
+        for path in files:
             if path.is_file() and path.stat().st_size <= 2**20:
                 shutil.copyfile(path, submission / path.name)
-        user = worker_user()
+        user = worker_user() if for_worker_user else None
         if user is not None:  # the worker runs as another user: let it read, and write home/
             for path in [base, *base.rglob("*")]:
                 os.chmod(path, 0o755 if path.is_dir() else 0o644)
@@ -100,6 +116,9 @@ class Staging:
             # __pycache__ folders (the cached files in them stay the grader's, read-only)
             for cache in lib.rglob("__pycache__"):
                 os.chown(cache, *user)
+        elif not for_worker_user:  # a template's: any worker user may read it, none write
+            for path in [base, *base.rglob("*")]:
+                os.chmod(path, 0o755 if path.is_dir() else 0o644)
         return cls(base, lib, submission, home)
 
     def remove(self) -> None:
@@ -188,11 +207,32 @@ def release_core() -> None:
         _held.update(core=None, freed=time.monotonic())
 
 
+def worker_environment(home: Path) -> dict[str, str]:
+    """A worker's environment: the few variables of :data:`_KEEP_ENV`, its own ``HOME`` and
+    ``TMPDIR``, one thread per numeric library, and a fixed hash seed."""
+    env = {k: os.environ[k] for k in _KEEP_ENV if k in os.environ}
+    env.update(
+        HOME=str(home),
+        TMPDIR=str(home),
+        PYTHONHASHSEED="0",
+        OMP_NUM_THREADS="1",
+        OPENBLAS_NUM_THREADS="1",
+        MKL_NUM_THREADS="1",
+        MPLBACKEND="Agg",
+        LABKIT_WORKER="1",
+    )
+    env.setdefault("MUJOCO_GL", "disabled")
+    return env
+
+
 # ---------------------------------------------------------------- worker
 class WorkerProcess:
     """One worker process, its two pipes and the tail of its output."""
 
-    def __init__(self, staging: Staging, displays: dict[str, str], memory: int):
+    def __init__(self, staging: Staging, displays: dict[str, str], memory: int, template=None):
+        """Start the worker, forked from ``template`` (a
+        :class:`~labkit.grading.template.Template`: :class:`OSError` where it cannot) or
+        started fresh."""
         self.memory = memory
         requests_read, self.requests = os.pipe()
         self.replies, replies_write = os.pipe()
@@ -205,18 +245,7 @@ class WorkerProcess:
             "file_size": FILE_SIZE_LIMIT,
             "parent": os.getpid(),
         }
-        env = {k: os.environ[k] for k in _KEEP_ENV if k in os.environ}
-        env.update(
-            HOME=str(staging.home),
-            TMPDIR=str(staging.home),
-            PYTHONHASHSEED="0",
-            OMP_NUM_THREADS="1",
-            OPENBLAS_NUM_THREADS="1",
-            MKL_NUM_THREADS="1",
-            MPLBACKEND="Agg",
-            LABKIT_WORKER="1",
-        )
-        env.setdefault("MUJOCO_GL", "disabled")
+        env = worker_environment(staging.home)
         user = {}
         if worker_user() is not None:
             uid, gid = worker_user()
@@ -230,8 +259,14 @@ class WorkerProcess:
                 env=env,
                 tail=OUTPUT_TAIL,
                 pass_fds=(requests_read, replies_write),
+                server=template,
+                fresh=template is None,
                 **user,
             )
+        except OSError:
+            os.close(self.requests)
+            os.close(self.replies)
+            raise
         finally:
             os.close(requests_read)
             os.close(replies_write)

@@ -13,12 +13,12 @@ import builtins
 import os
 import pickle
 import re
-import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from labkit.grading import template as templates
 from labkit.grading import wire
 from labkit.grading.calls import Call, robot_token
 from labkit.grading.feedback import StudentException, TimeLimitExceeded, Where, describe_exit
@@ -168,26 +168,39 @@ class Session:
 
     # ------------------------------------------------------------ worker
     def start(self) -> None:
-        """Start a worker if none is running (it imports numpy, MuJoCo and labkit at once)."""
+        """Start a worker if none is running: forked from this run's worker template (which
+        has imported numpy, MuJoCo and labkit), or started fresh (it imports them at once)."""
         if self.worker is not None and not self.worker.dead:
             return
         if self.worker is not None:
             self.worker.close()
-        if self.staging is None:
-            # where the graded tests brought in the compiled passes, they run here first
-            # (compiled, or loaded from numba's cache), so that the copy the worker gets holds
-            # the cache and the worker never compiles; the warm-up's tests never import them,
-            # and its first check in a fresh release took 22 s with the compiling, 3 s without
-            compiled = sys.modules.get("labkit.geometry.compiled")
-            if compiled is not None:
-                compiled.warm_up()
-            self.staging = Staging.create(self.root, self.folder)
-        displays = {p.stem: self.display(p.stem) for p in self.staging.submission.glob("*.py")}
-        self.worker = WorkerProcess(self.staging, displays, self.memory)
+            self.worker = None
+        template = templates.connected()
+        if template is not None and not template.broken:
+            self.worker = self._forked(template)
+        if self.worker is None:
+            if self.staging is not None and not self.staging.lib.is_dir():
+                self.staging.remove()  # staged for a forked worker: a fresh one needs labkit
+                self.staging = None
+            if self.staging is None:
+                self.staging = Staging.create(self.root, self.folder)
+            self.worker = WorkerProcess(self.staging, self._displays(), self.memory)
         self._seed_sent = False
         self._substitutes_sent = {}
         for proxy in self.proxies.values():
             proxy._loaded = False
+
+    def _displays(self) -> dict[str, str]:
+        return {p.stem: self.display(p.stem) for p in self.staging.submission.glob("*.py")}
+
+    def _forked(self, template) -> WorkerProcess | None:
+        """A worker forked from ``template``, or None where it cannot fork one."""
+        if self.staging is None:
+            self.staging = Staging.create(self.root, self.folder, library=False)
+        try:
+            return WorkerProcess(self.staging, self._displays(), self.memory, template)
+        except OSError:  # the template is gone: this worker and the next start fresh
+            return None
 
     def close(self) -> None:
         if self.worker is not None:
