@@ -307,14 +307,11 @@ class TrajectoryProgram:
         self._torque_hess_one = ca.Function(
             "torque_hess", [q3, mu], [ca.hessian(ca.dot(mu, tau), q3)[0]]
         )
-        self._torque_hess = self._torque_hess_one.map(self.knots + 1)
 
     def _build_operators(self) -> None:
         """The mapped Functions over every knot or point, and the linear operators."""
         n = self.knots
-        self._clearance_all = self.geometry.mapped("clearance", self.points)
         self._buffered: dict[tuple[str, int | None], _Buffered] = {}
-        self._torque_jac = self.dynamics.mapped("jacobian", n + 1)
         self._torques = self.dynamics.mapped("inverse_dynamics", n + 1)
         # the cost's finite-difference operator D (N·7, (N+1)·7): D x = vec(q_{k+1} − q_k)
         eye = sp.identity(_NDOF, format="csr")
