@@ -18,11 +18,12 @@ would have been: a session and process group of its own, standard input from ``/
 standard output and error into the grader's pipe, no descriptors but the ones passed, the
 run's environment, working directory and arguments, and the interpreter's normal exit
 (``atexit``, the exit code). It differs from a fresh process only in what it has already
-imported and compiled, and, where the files hold graded tests and submissions run isolated,
-in one more descriptor: the control socket of the server's worker template
-(:mod:`labkit.grading.template`), named by ``LABKIT_TEMPLATE_FD``, from which the run's
-student workers are forked. The server never imports a submission, the exercises or the reference, nor a
-module that pytest would rewrite the assertions of (a test file, a conftest, the plugin):
+imported and compiled, and, where the server is kept (:func:`kept`), its files hold graded
+tests and submissions run isolated, in one more descriptor: the control socket of the
+server's worker template (:mod:`labkit.grading.template`), named by ``LABKIT_TEMPLATE_FD``,
+from which the run's student workers are forked. The server never imports a submission, the
+exercises or the reference, nor a module that pytest would rewrite the assertions of (a test
+file, a conftest, the plugin):
 where the preload did, or failed, the server is not used and the runs start fresh.
 
 Linux only (forking a process that has loaded the system libraries is not safe on macOS);
@@ -80,13 +81,16 @@ class ForkServer:
     """A server process that has imported what the pytest runs on ``files`` import (see the
     module docstring); :meth:`spawn` forks a run from it."""
 
-    def __init__(self, files: Sequence[Path], root: Path, env: dict[str, str]):
+    def __init__(
+        self, files: Sequence[Path], root: Path, env: dict[str, str], *, template: bool = False
+    ):
         self.root, self.env = Path(root), dict(env)
         self._lock = threading.Lock()
         self._control, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         config = {
             "control": theirs.fileno(),
             "preload": [str(f) for f in files] + [str(self.root / "conftest.py")],
+            "template": template,
         }
         try:
             self.child = Child(
@@ -108,6 +112,8 @@ class ForkServer:
         self.error: str | None = reply.get("error")
         #: the modules it imported for the runs
         self.preloaded: list[str] = list(reply.get("preloaded", []))
+        #: whether it started a worker template for its runs (labkit.grading.template)
+        self.template = bool(reply.get("template"))
         if self.error is not None:
             self.close()
 
@@ -187,7 +193,9 @@ def serving(files: Sequence[Path], root: Path, env: dict[str, str]) -> Iterator[
         server = _kept.get(key) if _kept is not None else None
     owned = server is None or not server.ready
     if owned:
-        server = ForkServer(files, root, _without_per_run(env))
+        # a worker template where the server is kept: one grading starts about as many
+        # workers as it has processes, and the template's imports cost about what it saves
+        server = ForkServer(files, root, _without_per_run(env), template=keeping())
         with _kept_lock:  # kept, unless another call kept a ready one for the key meanwhile
             other = _kept.get(key) if _kept is not None else None
             if _kept is not None and server.ready and not (other and other.ready):
@@ -237,8 +245,9 @@ def _main(config: dict) -> None:
         return
     gc.collect()
     gc.freeze()  # the children share these pages with the server instead of copying them
-    template = _start_template(config["preload"])
-    control.send(json.dumps({"ready": True, "preloaded": preloaded}).encode())
+    template = _start_template(config["preload"]) if config.get("template") else None
+    ready = {"ready": True, "preloaded": preloaded, "template": template is not None}
+    control.send(json.dumps(ready).encode())
     run = forking.serve(control)
     if run is not None:
         _become(*run, template)

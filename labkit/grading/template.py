@@ -5,8 +5,11 @@ A worker started fresh (:class:`~labkit.grading.sandbox.WorkerProcess`) spends 0
 (warm-up) to 0.8 s (trajopt) on its Python, numpy, labkit and the topic's library before the
 submission's first line runs, and about a second more where numba's cached passes load
 (planning), measured on the 2-core CI machine; the suite's wrong answers start about 250
-workers, a batch one per topic and submission. The fork server of a set of topics
-(:mod:`labkit.grading.forkserver`) therefore starts a :class:`WorkerTemplate` beside itself:
+workers, a batch one per topic and submission. A fork server that is kept for many gradings
+(:func:`labkit.grading.forkserver.kept`: a batch, the suite's wrong answers) therefore starts a
+:class:`WorkerTemplate` beside itself (one grading alone starts about as many workers as it
+has processes, and the template's imports cost about what it would save there: grading the
+reference on all seven topics took 111 and 131 CPU-s with fresh workers, 143 and 112 forked):
 
 - it is started as a worker is: ``python -I -S``, the worker's scrubbed environment, a
   private copy of ``labkit/`` and ``models/`` on a ``sys.path`` without the repository root;
