@@ -29,14 +29,18 @@ import select
 import signal
 import socket
 import subprocess
+import sys
 import threading
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["MESSAGE", "Forked", "adopt", "request", "serve", "top_imports"]
+__all__ = ["MESSAGE", "REFUSED", "Forked", "adopt", "preload", "request", "serve", "top_imports"]
 
 #: the largest request (bytes)
 MESSAGE = 1 << 20
+#: module names a server's preload must never import: a submission, the exercises, the
+#: reference, and what pytest rewrites the assertions of (a test file, a conftest)
+REFUSED = ("_labkit_submission_", "exercises", "solutions", "test_", "conftest")
 
 
 class Forked:
@@ -231,3 +235,23 @@ def top_imports(path: Path) -> list[tuple[str, list[str]]]:
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             found.append((node.module, [a.name for a in node.names if a.name != "*"]))
     return found
+
+
+def preload(sources: Sequence[Path], refused: tuple[str, ...] = REFUSED) -> list[str]:
+    """In a server: import what each file of ``sources`` imports at its top level (read, not
+    run), but no module whose name starts with one of ``refused``; :class:`ImportError` where
+    one of those was imported all the same. Then numba's passes run once where they were
+    imported (what a grading session's start does first). Returns the modules imported."""
+    done = []
+    for source in sources:
+        for module, names in top_imports(Path(source)):
+            if module.startswith(refused) or module in done:
+                continue
+            __import__(module, fromlist=names)
+            done.append(module)
+    loaded = [name for name in sys.modules if name.startswith(refused)]
+    if loaded:
+        raise ImportError(f"the preload imported {', '.join(sorted(loaded))}")
+    if "labkit.geometry.compiled" in sys.modules:
+        sys.modules["labkit.geometry.compiled"].warm_up()
+    return done

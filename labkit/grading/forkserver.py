@@ -52,9 +52,6 @@ __all__ = ["PER_RUN", "ForkServer", "enabled", "keeping", "kept", "serving"]
 
 #: environment variables a run may set differently from its server's (read only at run time)
 PER_RUN = ("LABKIT_SUBMISSION", "LABKIT_ISOLATION", "LABKIT_TIME_SCALE")
-#: module names whose import by the preload means the server must not be used: a submission,
-#: the exercises, the reference, and what pytest rewrites the assertions of
-_REFUSED = ("_labkit_submission_", "exercises", "solutions", "test_", "conftest")
 _PLUGIN = "labkit.grading.plugin"
 #: how long (s) the server may take to import before the runs start fresh instead
 START_LIMIT = 120.0
@@ -219,19 +216,7 @@ def _preload(files: Sequence[str]) -> list[str]:
     spec = importlib.util.find_spec(_PLUGIN)
     if spec is not None and spec.origin:
         sources.append(Path(spec.origin))
-    done = []
-    for source in sources:
-        for module, names in forking.top_imports(source):
-            if module == _PLUGIN or module.startswith(_REFUSED) or module in done:
-                continue
-            __import__(module, fromlist=names)
-            done.append(module)
-    loaded = [name for name in sys.modules if name == _PLUGIN or name.startswith(_REFUSED)]
-    if loaded:
-        raise ImportError(f"the preload imported {', '.join(sorted(loaded))}")
-    if "labkit.geometry.compiled" in sys.modules:  # what a grading session's start does first
-        sys.modules["labkit.geometry.compiled"].warm_up()
-    return done
+    return forking.preload(sources, (*forking.REFUSED, _PLUGIN))
 
 
 def _main(config: dict) -> None:

@@ -108,17 +108,15 @@ class Staging:
             if path.is_file() and path.stat().st_size <= 2**20:
                 shutil.copyfile(path, submission / path.name)
         user = worker_user() if for_worker_user else None
-        if user is not None:  # the worker runs as another user: let it read, and write home/
+        if user is not None or not for_worker_user:  # a template's: any worker may read it
             for path in [base, *base.rglob("*")]:
                 os.chmod(path, 0o755 if path.is_dir() else 0o644)
+        if user is not None:  # the worker runs as another user: let it write home/ too
             os.chown(home, *user)
             # numba loads a cache only from a folder it could write to: the worker's own
             # __pycache__ folders (the cached files in them stay the grader's, read-only)
             for cache in lib.rglob("__pycache__"):
                 os.chown(cache, *user)
-        elif not for_worker_user:  # a template's: any worker user may read it, none write
-            for path in [base, *base.rglob("*")]:
-                os.chmod(path, 0o755 if path.is_dir() else 0o644)
         return cls(base, lib, submission, home)
 
     def remove(self) -> None:

@@ -65,8 +65,6 @@ SWITCH = "LABKIT_WORKER_TEMPLATE"
 ENV_VAR = "LABKIT_TEMPLATE_FD"
 #: how long (s) a run waits for the template to fork its worker (it may still be importing)
 START_LIMIT = 60.0
-#: module names the template never imports (a submission, the exercises, the reference)
-_REFUSED = ("_labkit_submission_", "exercises", "solutions", "test_", "conftest")
 
 #: what ``python -I -S -c`` runs; ``sys.argv[1]`` is the JSON configuration
 BOOT = (
@@ -223,18 +221,9 @@ def _preload(files: Sequence[str], modules: Sequence[str]) -> None:
 
     import labkit  # noqa: F401
 
-    for path in map(Path, files):
-        for module, names in forking.top_imports(path):
-            if module.startswith(_REFUSED) or module == "__future__":
-                continue
-            __import__(module, fromlist=names)
     for module in modules:
         __import__(module)
-    loaded = [name for name in sys.modules if name.startswith(_REFUSED)]
-    if loaded:
-        raise ImportError(f"the preload imported {', '.join(sorted(loaded))}")
-    if "labkit.geometry.compiled" in sys.modules:
-        sys.modules["labkit.geometry.compiled"].warm_up()
+    forking.preload([Path(f) for f in files])
 
 
 def _never_write_numba_cache() -> None:
