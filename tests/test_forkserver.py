@@ -167,6 +167,22 @@ def test_a_preload_that_reaches_a_submission_or_fails_is_not_used(tmp_path, help
     assert not _run(tmp_path, refused)[3]  # the run starts fresh instead
 
 
+def test_the_preload_imports_the_modules_a_from_import_names(tmp_path, monkeypatch):
+    """``from labkit import reactive`` after ``import labkit``: the graded potential-field
+    runs imported labkit.reactive (and numba) themselves, 0.5 s each, while it was skipped."""
+    (tmp_path / "probe_pkg").mkdir()
+    (tmp_path / "probe_pkg" / "__init__.py").write_text("")
+    (tmp_path / "probe_pkg" / "sub.py").write_text("")
+    (tmp_path / "test_probe.py").write_text("import probe_pkg\nfrom probe_pkg import sub\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for name in ("probe_pkg", "probe_pkg.sub"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    # (this process has imported test files and a conftest: no name is refused here)
+    imported = forking.preload([tmp_path / "test_probe.py"], refused=("no_such_name_",))
+    assert imported == ["probe_pkg", "probe_pkg.sub"]
+    assert "probe_pkg.sub" in sys.modules
+
+
 def test_grading_forked_and_fresh_agree(monkeypatch):
     names = ["test_fk_matches_mujoco", "test_gravity_matches_mujoco"]
     reports = []

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import importlib
+import json
 import re
 
 import pytest
@@ -30,6 +31,22 @@ def test_a_topic_has_all_of_its_parts(entry):
         assert (ROOT / benchmark).is_file(), f"{entry.name}: {benchmark} is missing"
     for module in entry.library:
         importlib.import_module(module)
+
+
+#: the cell tag that headless runs (nbmake, ``jupyter nbconvert --execute``) skip
+SKIPPED = "skip-execution"
+
+
+@pytest.mark.parametrize("entry", TOPICS, ids=lambda t: t.name)
+def test_a_notebook_ends_with_its_check(entry):
+    """The last code cell checks the notebook's own topic. Headless runs skip it, but for the
+    warm-up's: the suite grades the reference on every graded test already (the six checks
+    cost about 100 CPU-s of a CI run), and notebook 00 shows that a check runs from a kernel."""
+    notebook = json.loads((ROOT / entry.notebook_path).read_text())
+    *cells, last = [c for c in notebook["cells"] if c["cell_type"] == "code"]
+    assert "".join(last["source"]).strip() == f'labkit.check("{entry.name}")', entry.notebook
+    assert not [c["id"] for c in cells if SKIPPED in c["metadata"].get("tags", ())]
+    assert (SKIPPED in last["metadata"].get("tags", ())) == (entry.name != "warmup")
 
 
 @pytest.mark.parametrize("entry", TOPICS, ids=lambda t: t.name)

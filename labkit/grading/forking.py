@@ -245,10 +245,15 @@ def preload(sources: Sequence[Path], refused: tuple[str, ...] = REFUSED) -> list
     done = []
     for source in sources:
         for module, names in top_imports(Path(source)):
-            if module.startswith(refused) or module in done:
+            if module.startswith(refused):
                 continue
+            # ``from labkit import reactive`` after ``import labkit`` imports a module more
             __import__(module, fromlist=names)
-            done.append(module)
+            done += [
+                name
+                for name in (module, *(f"{module}.{n}" for n in names))
+                if name in sys.modules and name not in done
+            ]
     loaded = [name for name in sys.modules if name.startswith(refused)]
     if loaded:
         raise ImportError(f"the preload imported {', '.join(sorted(loaded))}")
