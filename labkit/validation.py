@@ -1,4 +1,5 @@
-"""Input checks shared by the library: configurations, arrays of them, positive numbers.
+"""Input checks shared by the library: configurations, arrays of them, positive numbers,
+the type of an argument; and read-only copies of arrays.
 
 Student code hands these functions whatever it has: lists, arrays of the
 wrong shape, NaNs. Each check returns a float array or raises a ``ValueError``
@@ -12,7 +13,7 @@ import numbers
 
 import numpy as np
 
-__all__ = ["as_configuration", "as_configurations", "format_q", "positive"]
+__all__ = ["as_configuration", "as_configurations", "format_q", "frozen", "instance", "positive"]
 
 
 def as_configuration(value, dof: int, name: str = "q") -> np.ndarray:
@@ -58,6 +59,22 @@ def positive(value, name: str, unit: str = "", *, zero: bool = False) -> float:
         what = "a number >= 0" if zero else "a positive number"
         raise ValueError(f"{name} must be {what}{f' ({unit})' if unit else ''}, got {value!r}")
     return number
+
+
+def instance(value, cls: type, name: str, made_by: str):
+    """``value`` where it is a ``cls``; else a ``ValueError`` that says what makes one
+    (``made_by``, e.g. ``"labkit.load_arm()"``)."""
+    if not isinstance(value, cls):
+        raise ValueError(f"{name} must be a {cls.__name__} ({made_by}), got {type(value).__name__}")
+    return value
+
+
+def frozen(values, dtype=float) -> np.ndarray:
+    """A read-only copy of ``values`` as an array of ``dtype``: a frozen dataclass's field
+    that no caller can change in place."""
+    array = np.array(values, dtype=dtype)
+    array.flags.writeable = False
+    return array
 
 
 def format_q(q) -> str:

@@ -52,11 +52,10 @@ from labkit.geometry.obstacles import Obstacles, _Grid, configurations_near_obst
 from labkit.geometry.self_pairs import SelfPairs
 from labkit.geometry.sphere_arrays import SphereArrays
 from labkit.geometry.spheres import DEFAULT_SLACK, Spheres
+from labkit.robots.arm import DOF
 from labkit.validation import as_configuration, as_configurations
 
 __all__ = ["ArmSphereModel", "EdgeCheck", "Clearance", "Obstacles", "configurations_near_obstacles"]
-
-_NDOF = 7
 
 
 @dataclass(frozen=True)
@@ -137,7 +136,7 @@ class ArmSphereModel(SelfPairs, CertifiedEdges):
     def _reference(self) -> None:
         """Joint anchors and axes at q = 0, the sphere centres there, the reach matrix."""
         chain, spheres = self.chain, self.spheres
-        positions, rotations = chain.frames(np.zeros((1, _NDOF)))
+        positions, rotations = chain.frames(np.zeros((1, DOF)))
         positions, rotations = positions[0], rotations[0]
         self._anchor = positions + np.einsum("bij,bj->bi", rotations, chain.joint_pos)
         axes = np.einsum("bij,bj->bi", rotations, chain.joint_axis)
@@ -209,7 +208,7 @@ class ArmSphereModel(SelfPairs, CertifiedEdges):
         self._extent = (np.min(lows, axis=0), np.max(highs, axis=0))
 
     def _group_world(self, g: int) -> np.ndarray:
-        positions, rotations = self.chain.frames(np.zeros((1, _NDOF)))
+        positions, rotations = self.chain.frames(np.zeros((1, DOF)))
         b = self._group_body[g]
         return positions[0, b] + rotations[0, b] @ self._group_centre[g]
 
@@ -304,7 +303,7 @@ class ArmSphereModel(SelfPairs, CertifiedEdges):
                     self.pair_reach[start : start + count].max(axis=0, initial=0.0)
                     for start, count in zip(self._pair_start, self._pair_count, strict=True)
                 ]
-            ).reshape(-1, _NDOF),
+            ).reshape(-1, DOF),
         )
 
     def __getstate__(self) -> dict:
@@ -321,7 +320,7 @@ class ArmSphereModel(SelfPairs, CertifiedEdges):
 
     # ------------------------------------------------------------ validation
     def _check(self, qs, name: str = "qs") -> np.ndarray:
-        return np.ascontiguousarray(as_configurations(qs, _NDOF, name), dtype=float)
+        return np.ascontiguousarray(as_configurations(qs, DOF, name), dtype=float)
 
     # ---------------------------------------------------------------- passes
     def _points(self, qs: np.ndarray) -> np.ndarray:
@@ -349,7 +348,7 @@ class ArmSphereModel(SelfPairs, CertifiedEdges):
 
     def in_collision(self, q) -> bool:
         """Whether configuration ``q`` (7,) is in collision under the sphere model."""
-        q = np.ascontiguousarray(as_configuration(q, _NDOF), dtype=float)
+        q = np.ascontiguousarray(as_configuration(q, DOF), dtype=float)
         return compiled.first_collision(q[None], self._compiled) == 0
 
     # ------------------------------------------------------------ clearance

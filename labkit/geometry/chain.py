@@ -36,7 +36,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from labkit.validation import as_configurations
+from labkit.robots.arm import DOF
+from labkit.validation import as_configurations, frozen
 
 __all__ = ["KinematicChain", "FIXED", "HINGE", "SLIDE", "ARM_BODIES"]
 
@@ -56,7 +57,6 @@ ARM_BODIES = (
     "left_finger",
     "right_finger",
 )
-_ARM_JOINTS = 7
 
 
 def _quat_to_rot(quat: np.ndarray) -> np.ndarray:
@@ -70,12 +70,6 @@ def _quat_to_rot(quat: np.ndarray) -> np.ndarray:
         ],
         -2,
     )
-
-
-def _frozen(array, dtype=float) -> np.ndarray:
-    array = np.array(array, dtype=dtype)
-    array.flags.writeable = False
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,7 +121,7 @@ class KinematicChain:
         index = {body: k for k, body in enumerate(ids)}
         parent, kinds, joint_index = [], [], []
         axes, anchors, refs = [], [], []
-        arm_joints = [f"joint{k}" for k in range(1, _ARM_JOINTS + 1)]
+        arm_joints = [f"joint{k}" for k in range(1, DOF + 1)]
         slides = []
         for k, body in enumerate(ids):
             mj_parent = int(model.body_parentid[body])
@@ -163,30 +157,30 @@ class KinematicChain:
             elif jtype == mujoco.mjtJoint.mjJNT_SLIDE:
                 kinds.append(SLIDE)
                 slides.append(name)
-                joint_index.append(_ARM_JOINTS + len(slides) - 1)
+                joint_index.append(DOF + len(slides) - 1)
             else:
                 raise ValueError(f"joint {name!r} is neither a hinge nor a slide")
             axes.append(model.jnt_axis[joint])
             anchors.append(model.jnt_pos[joint])
             refs.append(model.qpos0[model.jnt_qposadr[joint]])
         coordinates = tuple(arm_joints) + tuple(slides)
-        used = sorted(j for j in joint_index if 0 <= j < _ARM_JOINTS)
-        if used != list(range(_ARM_JOINTS)):
+        used = sorted(j for j in joint_index if 0 <= j < DOF)
+        if used != list(range(DOF)):
             raise ValueError(f"the chain must contain each of {', '.join(arm_joints)} once")
         return cls(
             names=tuple(bodies),
-            body_ids=_frozen(ids, int),
-            parent=_frozen(parent, int),
-            offset_pos=_frozen(model.body_pos[ids]),
-            offset_quat=_frozen(model.body_quat[ids]),
+            body_ids=frozen(ids, int),
+            parent=frozen(parent, int),
+            offset_pos=frozen(model.body_pos[ids]),
+            offset_quat=frozen(model.body_quat[ids]),
             joint_kind=tuple(kinds),
-            joint_index=_frozen(joint_index, int),
-            joint_axis=_frozen(axes),
-            joint_pos=_frozen(anchors),
-            joint_ref=_frozen(refs),
+            joint_index=frozen(joint_index, int),
+            joint_axis=frozen(axes),
+            joint_pos=frozen(anchors),
+            joint_ref=frozen(refs),
             coordinate_names=coordinates,
-            world_pos=_frozen(np.zeros(3)),
-            world_rot=_frozen(np.eye(3)),
+            world_pos=frozen(np.zeros(3)),
+            world_rot=frozen(np.eye(3)),
         )
 
     @classmethod
@@ -223,7 +217,7 @@ class KinematicChain:
         world = np.zeros((3, 4))
         world[:, :3], world[:, 3] = self.world_rot, self.world_pos
         object.__setattr__(self, "_world", world)
-        ref = np.zeros(_ARM_JOINTS)
+        ref = np.zeros(DOF)
         for b, kind in enumerate(self.joint_kind):
             if kind == HINGE:
                 ref[self.joint_index[b]] = self.joint_ref[b]
@@ -247,7 +241,7 @@ class KinematicChain:
 
     def moved_by(self) -> np.ndarray:
         """(B, 7) bool: whether arm joint ``j`` moves body ``b`` (joint of ``b`` or an ancestor)."""
-        moved = np.zeros((self.nbody, _ARM_JOINTS), dtype=bool)
+        moved = np.zeros((self.nbody, DOF), dtype=bool)
         for b in range(self.nbody):
             p = self.parent[b]
             if p >= 0:
@@ -262,7 +256,7 @@ class KinematicChain:
         """World positions (N, B, 3) and rotations (N, B, 3, 3) of every body, for
         configurations ``qs`` (N, 7); the finger ``slides`` (per slide, or (N, slides))
         default to 0. Equal to MuJoCo's ``xpos``/``xmat`` at those coordinates."""
-        qs = as_configurations(qs, _ARM_JOINTS)
+        qs = as_configurations(qs, DOF)
         transforms = self.transforms(qs, slides)
         return (
             transforms[..., 3].transpose(2, 0, 1).copy(),
@@ -309,14 +303,14 @@ class KinematicChain:
                 if self._post[b] is not None:
                     rows[b] = rows[b] @ self._post[b]
             elif kind == SLIDE and slide_values is not None:
-                k = self.joint_index[b] - _ARM_JOINTS
+                k = self.joint_index[b] - DOF
                 shift = out[b, :, :, :3] @ self.joint_axis[b]  # (3, N)
                 out[b, :, :, 3] += shift * slide_values[:, k]
         return out
 
     def _slides(self, slides, n: int) -> np.ndarray | None:
         """Slide displacements (N, slides) from the reference, or None when all are zero."""
-        count = len(self.coordinate_names) - _ARM_JOINTS
+        count = len(self.coordinate_names) - DOF
         ref = self._slide_ref()
         if slides is None:
             return None if not ref.any() else np.broadcast_to(-ref, (n, count))
@@ -331,11 +325,11 @@ class KinematicChain:
         return values - ref
 
     def _slide_ref(self) -> np.ndarray:
-        count = len(self.coordinate_names) - _ARM_JOINTS
+        count = len(self.coordinate_names) - DOF
         ref = np.zeros(count)
         for b, kind in enumerate(self.joint_kind):
             if kind == SLIDE:
-                ref[self.joint_index[b] - _ARM_JOINTS] = self.joint_ref[b]
+                ref[self.joint_index[b] - DOF] = self.joint_ref[b]
         return ref
 
 

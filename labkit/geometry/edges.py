@@ -23,11 +23,11 @@ import numpy as np
 
 from labkit.geometry import compiled
 from labkit.geometry.chain import HINGE
+from labkit.robots.arm import DOF
 from labkit.validation import as_configuration
 
 __all__ = ["CertifiedEdges", "EdgeCheck"]
 
-_NDOF = 7
 #: the most pieces a failing edge interval is split into per pass
 _MAX_PIECES = 64
 
@@ -67,7 +67,7 @@ class CertifiedEdges:
         if below >= 0:
             above = set(self._hinges(below))
             hinges = [k for k in hinges if k not in above]
-        out = np.zeros(_NDOF)
+        out = np.zeros(DOF)
         anchors = [self._anchor[k] for k in hinges] + [point]
         # lengths of the rigid segments anchor_k -> anchor_k+1 -> ... -> point
         lengths = [np.linalg.norm(anchors[t + 1] - anchors[t]) for t in range(len(hinges))]
@@ -93,14 +93,14 @@ class CertifiedEdges:
         ``R_ij = |perp_j(ℓ₁)| + Σ_{t>1} ℓ_t`` (triangle inequality). Joints that do not
         move the sphere have ``R_ij = 0``.
         """
-        dq = as_configuration(dq, _NDOF, "dq")
+        dq = as_configuration(dq, DOF, "dq")
         return self.reach @ np.abs(dq)
 
     def pair_motion_bound(self, dq) -> np.ndarray:
         """Upper bounds (P,) on how much each self pair's centre distance can change along
         ``dq``: the two spheres' path lengths relative to the bodies' common ancestor (only
         the joints between them count; their distance ignores the rest)."""
-        dq = as_configuration(dq, _NDOF, "dq")
+        dq = as_configuration(dq, DOF, "dq")
         return self.pair_reach @ np.abs(dq)
 
     # ------------------------------------------------------------ edges
@@ -124,8 +124,8 @@ class CertifiedEdges:
         than ``min_step`` radians (not free: the spheres graze something, closer than
         the bound can separate).
         """
-        q_a = as_configuration(q_a, _NDOF, "q_a")
-        q_b = as_configuration(q_b, _NDOF, "q_b")
+        q_a = as_configuration(q_a, DOF, "q_a")
+        q_b = as_configuration(q_b, DOF, "q_b")
         if not (math.isfinite(resolution) and resolution > 0):
             raise ValueError(f"resolution must be a positive number of radians, got {resolution!r}")
         if not (math.isfinite(min_step) and min_step > 0):

@@ -21,10 +21,10 @@ from __future__ import annotations
 import numpy as np
 
 from labkit.geometry.contacts import collides_with
+from labkit.robots.arm import DOF
 
 __all__ = ["SelfPairs"]
 
-_NDOF = 7
 #: geom pairs proven apart within the joint limits, per robot (see _apart_within_limits)
 _APART: dict[bytes, np.ndarray] = {}
 
@@ -80,7 +80,7 @@ class SelfPairs:
         self.pairs = np.array([p for members in sphere_pairs for p in members], dtype=int).reshape(
             -1, 2
         )
-        self.pair_reach = np.concatenate(bounds) if bounds else np.zeros((0, _NDOF))
+        self.pair_reach = np.concatenate(bounds) if bounds else np.zeros((0, DOF))
         self._pair_start = offsets[:-1].astype(int)
         self._pair_count = np.diff(offsets).astype(int)
         self._pair_cols = self._sphere_col[self.pairs]

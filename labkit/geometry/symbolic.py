@@ -93,6 +93,7 @@ from labkit.geometry.symbolic_distance import (
     sphere_rounded_box,
     sphere_sphere,
 )
+from labkit.robots.arm import DOF
 from labkit.validation import as_configurations
 
 __all__ = [
@@ -107,7 +108,6 @@ __all__ = [
     "sphere_plane",
 ]
 
-_NDOF = 7
 #: the Functions a SymbolicArm holds, by name (see SymbolicArm)
 FUNCTIONS = (
     "fk",
@@ -237,7 +237,7 @@ class SymbolicArm:
     def _build(self, candidates: np.ndarray) -> None:
         """The Functions, for the (sphere, obstacle) ``candidates`` the model allows."""
         chain, spheres = self.chain, self.spheres
-        q = ca.SX.sym("q", _NDOF)
+        q = ca.SX.sym("q", DOF)
         positions, rotations = self._kinematics(q)
         self.fk = ca.Function(
             "fk",
@@ -270,7 +270,7 @@ class SymbolicArm:
         # rows no joint moves: structurally constant expressions (zero Jacobian rows)
         moving = np.zeros(env.shape[0], dtype=bool)
         moving[np.array(ca.jacobian(env, q).sparsity().row(), dtype=int)] = True
-        fixed_values = np.array(ca.Function("fixed", [q], [env])(np.zeros(_NDOF))).ravel()
+        fixed_values = np.array(ca.Function("fixed", [q], [env])(np.zeros(DOF))).ravel()
         env = env[np.flatnonzero(moving).tolist(), 0]
         pairs = self.model.pairs
         if len(pairs):
@@ -385,7 +385,7 @@ class SymbolicArm:
             if knots.ndim != 2:
                 raise ValueError(f"knots must be a (7, T) matrix, got shape {knots.shape}")
             rows, count = knots.shape
-        if rows != _NDOF or count < 1:
+        if rows != DOF or count < 1:
             raise ValueError(
                 f"knots must be a (7, T) matrix with one knot per column, got shape "
                 f"({rows}, {count})"
@@ -394,7 +394,7 @@ class SymbolicArm:
         return out
 
     def _batch(self, name: str, qs) -> list[np.ndarray]:
-        qs = as_configurations(qs, _NDOF)
+        qs = as_configurations(qs, DOF)
         if not len(qs):
             raise ValueError("qs must hold at least one configuration, got shape (0, 7)")
         out = self.mapped(name, len(qs))(qs.T)
@@ -417,7 +417,7 @@ class SymbolicArm:
 
     def centres(self, qs) -> np.ndarray:
         """Sphere centres (N, S, 3) at ``qs`` (N, 7)."""
-        qs = as_configurations(qs, _NDOF)
+        qs = as_configurations(qs, DOF)
         (centres,) = self._batch("sphere_centres", qs)
         return centres.reshape(len(self.spheres), len(qs), 3).transpose(1, 0, 2)
 
@@ -427,9 +427,9 @@ class SymbolicArm:
 
     def clearance_jacobians(self, qs) -> np.ndarray:
         """Jacobians (N, rows, 7) of :attr:`clearance` at ``qs`` (N, 7)."""
-        qs = as_configurations(qs, _NDOF)
+        qs = as_configurations(qs, DOF)
         (jac,) = self._batch("clearance_jacobian", qs)
-        return jac.reshape(self.size, len(qs), _NDOF).transpose(1, 0, 2)
+        return jac.reshape(self.size, len(qs), DOF).transpose(1, 0, 2)
 
     def label(self, row: int) -> str:
         """A readable name of clearance row ``row``: ``"sphere 12 (link4_c0) – table"``."""

@@ -24,6 +24,7 @@ from scipy.optimize import least_squares
 
 from labkit.imitation.what_to_imitate import direction_error
 from labkit.robots.arm import FrankaArm
+from labkit.validation import frozen, instance
 
 __all__ = ["Correspondence", "HumanArm", "Weights", "closest_motion", "reach_pose"]
 
@@ -43,18 +44,6 @@ def _points(value, width: int, name: str) -> np.ndarray:
             f"{name} must be finite numbers of shape (..., {width}), got shape {array.shape}"
         )
     return array
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array = np.array(array, dtype=float)
-    array.setflags(write=False)
-    return array
-
-
-def _check_arm(arm) -> FrankaArm:
-    if not isinstance(arm, FrankaArm):
-        raise TypeError(f"arm must be a labkit.FrankaArm (labkit.load_arm()), got {type(arm)}")
-    return arm
 
 
 # ----------------------------------------------------------------- rotation
@@ -307,7 +296,7 @@ def closest_motion(
     ``weights.orientation > 0``). Collisions are ignored. A sample out of reach gets the
     closest compromise, and its residual is reported, not raised.
     """
-    arm = _check_arm(arm)
+    arm = instance(arm, FrankaArm, "arm", "labkit.load_arm()")
     targets, rotation = _checked(hand_targets, weights, rotation, max_nfev)
     postures = _posture_references(arm, posture_reference, len(targets))
     q = np.clip(arm.check_q(arm.home if q0 is None else q0, "q0"), arm.lower, arm.upper)
@@ -419,8 +408,8 @@ class HumanArm:
         links = _vector(self.links, 3, "HumanArm.links")
         if not np.all(links > 0):
             raise ValueError(f"HumanArm.links must be 3 positive lengths (m), got {self.links!r}")
-        object.__setattr__(self, "shoulder", _frozen(shoulder))
-        object.__setattr__(self, "links", _frozen(links))
+        object.__setattr__(self, "shoulder", frozen(shoulder))
+        object.__setattr__(self, "links", frozen(links))
 
     @property
     def reach(self) -> float:

@@ -35,8 +35,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from labkit.imitation.correspondence import (
-    _check_arm,
-    _frozen,
     _points,
     _rotation_angle,
     _vector,
@@ -45,7 +43,7 @@ from labkit.imitation.correspondence import (
 from labkit.imitation.dynamical_system import integrate
 from labkit.reactive.loop import ACCELERATION_LIMITS, simulate
 from labkit.robots.arm import FrankaArm
-from labkit.validation import positive
+from labkit.validation import frozen, instance, positive
 
 __all__ = [
     "DrawingPlane",
@@ -101,10 +99,10 @@ class DrawingPlane:
         pen = -normal
         rotation = np.column_stack([v, np.cross(pen, v), pen])
         for name, value in (("origin", origin), ("u", u), ("v", v)):
-            object.__setattr__(self, name, _frozen(value))
+            object.__setattr__(self, name, frozen(value))
         object.__setattr__(self, "scale", scale)
-        object.__setattr__(self, "_normal", _frozen(normal))
-        object.__setattr__(self, "_rotation", _frozen(rotation))
+        object.__setattr__(self, "_normal", frozen(normal))
+        object.__setattr__(self, "_rotation", frozen(rotation))
 
     @classmethod
     def table(cls, height: float = 0.30, x: float = 0.55, scale: float = 1e-3) -> DrawingPlane:
@@ -264,7 +262,7 @@ def _damped_least_squares(
 def _checked(arm, field, plane, start_xy, dt, steps) -> tuple[FrankaArm, np.ndarray, float, int]:
     """:func:`drive_hand`'s ``arm``, start (2,) (mm) and ``dt`` (s), checked with ``field``,
     ``plane`` and ``steps``, and the number of the model's time steps in ``dt``."""
-    arm = _check_arm(arm)
+    arm = instance(arm, FrankaArm, "arm", "labkit.load_arm()")
     if not isinstance(plane, DrawingPlane):
         raise TypeError(f"plane must be a DrawingPlane, got {type(plane).__name__}")
     if not callable(field):

@@ -30,7 +30,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from labkit.robots.arm import FrankaArm
-from labkit.validation import positive
+from labkit.validation import instance, positive
 
 __all__ = ["KinestheticRecording", "kinesthetic_recording"]
 
@@ -64,8 +64,7 @@ def kinesthetic_recording(
 ) -> KinestheticRecording:
     """A recording of ``duration`` seconds at ``rate`` Hz of the arm guided by hand through
     ``waypoints`` (k ≥ 2, 7) (module docstring); ``rng`` draws the wander and the noise."""
-    if not isinstance(arm, FrankaArm):
-        raise TypeError(f"arm must be a labkit.FrankaArm (labkit.load_arm()), got {type(arm)}")
+    instance(arm, FrankaArm, "arm", "labkit.load_arm()")
     points = np.asarray(waypoints, dtype=float)
     if points.ndim != 2 or points.shape[1] != 7 or len(points) < 2:
         raise ValueError(

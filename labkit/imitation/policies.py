@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labkit.returns import register_return_type
+from labkit.validation import frozen
 
 __all__ = ["FeaturePolicy", "FourierFeatures"]
 
@@ -37,12 +38,6 @@ def _matrix(value, name: str, columns: int | None = None) -> np.ndarray:
         raise ValueError(f"{name} must have shape {want}, got shape {array.shape}")
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} must hold finite numbers")
-    return array
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array = np.array(array, dtype=float)
-    array.flags.writeable = False
     return array
 
 
@@ -86,7 +81,7 @@ class FourierFeatures:
         ):
             if not np.all(np.isfinite(array)):
                 raise ValueError(f"FourierFeatures.{name} must hold finite numbers")
-            object.__setattr__(self, name, _frozen(array))
+            object.__setattr__(self, name, frozen(array))
 
     @classmethod
     def fit(
@@ -156,7 +151,7 @@ class FeaturePolicy:
             )
         if not np.all(np.isfinite(weights)):
             raise ValueError("FeaturePolicy.weights must hold finite numbers")
-        object.__setattr__(self, "weights", _frozen(weights))
+        object.__setattr__(self, "weights", frozen(weights))
 
     @property
     def outputs(self) -> int:

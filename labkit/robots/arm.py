@@ -23,9 +23,19 @@ from labkit.robots import _pickle as _robot_pickle
 from labkit.robots.base import Robot
 from labkit.robots.scenes import ENV_CONTYPE, Obstacle, scene_spec
 
-__all__ = ["FrankaArm", "GeomDistance", "load_arm", "reload_arm", "JOINT_NAMES", "LINK_NAMES"]
+__all__ = [
+    "DOF",
+    "FrankaArm",
+    "GeomDistance",
+    "load_arm",
+    "reload_arm",
+    "JOINT_NAMES",
+    "LINK_NAMES",
+]
 
 JOINT_NAMES = tuple(f"joint{i}" for i in range(1, 8))
+#: the arm's degrees of freedom, the length of a configuration q (the fingers are not counted)
+DOF = len(JOINT_NAMES)
 #: bodies that move with the arm joints, base to tip
 LINK_NAMES = ("link1", "link2", "link3", "link4", "link5", "link6", "link7", "hand")
 #: published joint velocity limits in rad/s
@@ -88,7 +98,7 @@ class FrankaArm(Robot):
     """The Franka Panda in a compiled MuJoCo scene (joints, limits, state and dynamics come
     from :class:`~labkit.robots.base.Robot`)."""
 
-    ndof = 7
+    ndof = DOF
     joint_names = JOINT_NAMES
     link_names = LINK_NAMES
     loader = "labkit.load_arm"

@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from labkit.returns import register_return_type
+from labkit.robots.arm import DOF
 from labkit.trajopt.casadi_numpy import _to_casadi
 from labkit.trajopt.problem import finite_differences
 from labkit.validation import positive
@@ -29,7 +30,6 @@ if TYPE_CHECKING:
 
 __all__ = ["QP_SOLVERS", "ConvexStep", "ScpResult", "convex_step"]
 
-_NDOF = 7
 #: conic solvers of CasADi that :meth:`TrajectoryProgram.convex_step` accepts
 QP_SOLVERS = ("osqp", "highs", "qpoases", "proxqp", "daqp", "piqp")
 
@@ -112,11 +112,11 @@ def _clearance_rows(program: TrajectoryProgram, Q, points, rows_mask=None):
     pi, ri = np.nonzero(mask)
     values = C[pi, ri]
     if not len(pi):
-        return values, sp.csr_matrix((0, (program.knots + 1) * _NDOF)), (pi, ri)
+        return values, sp.csr_matrix((0, (program.knots + 1) * DOF)), (pi, ri)
     used = np.unique(pi)
     flat, jac = program._fast("centres_jac", program._centres_jac, len(used))(points[used])
     flat = np.asarray(flat)  # (3S, U)
-    jac = np.asarray(jac).reshape(-1, len(used), _NDOF)  # (3S, U, 7)
+    jac = np.asarray(jac).reshape(-1, len(used), DOF)  # (3S, U, 7)
     where = np.searchsorted(used, pi)
     spheres = program.row_sphere[ri]
     obstacles = program.row_obstacle[ri]
@@ -132,11 +132,11 @@ def _clearance_rows(program: TrajectoryProgram, Q, points, rows_mask=None):
     a, b, s = program.point_a[pi], program.point_b[pi], program.point_s[pi]
     data = np.concatenate([(1 - s)[:, None] * row_jac, s[:, None] * row_jac], axis=1)
     cols = np.concatenate(
-        [a[:, None] * _NDOF + np.arange(_NDOF), b[:, None] * _NDOF + np.arange(_NDOF)], axis=1
+        [a[:, None] * DOF + np.arange(DOF), b[:, None] * DOF + np.arange(DOF)], axis=1
     )
-    rows = np.repeat(np.arange(len(pi)), 2 * _NDOF)
+    rows = np.repeat(np.arange(len(pi)), 2 * DOF)
     J = sp.csr_matrix(
-        (data.ravel(), (rows, cols.ravel())), shape=(len(pi), (program.knots + 1) * _NDOF)
+        (data.ravel(), (rows, cols.ravel())), shape=(len(pi), (program.knots + 1) * DOF)
     )
     return values, J, (pi, ri)
 
@@ -149,9 +149,9 @@ def _torque_linearisation(program: TrajectoryProgram, Q, knots=None):
     tau = program._fast("torques", program._torques)(Q, qd, qdd)[0].T
     k = np.arange(n + 1) if knots is None else np.unique(knots).astype(int)
     if not len(k):
-        return tau, sp.csr_matrix(((n + 1) * _NDOF, (n + 1) * _NDOF))
+        return tau, sp.csr_matrix(((n + 1) * DOF, (n + 1) * DOF))
     dq, dqd, dqdd = (
-        np.asarray(m).reshape(_NDOF, len(k), _NDOF).transpose(1, 0, 2)
+        np.asarray(m).reshape(DOF, len(k), DOF).transpose(1, 0, 2)
         for m in program._fast("torque_jac", program.dynamics.jacobian, len(k))(Q[k], qd[k], qdd[k])
     )  # (K, 7, 7) each
     # τ_k depends on q_{k−1}, q_k, q_{k+1} (padded: q_{−1} = q_0, q_{N+1} = q_N)
@@ -163,14 +163,14 @@ def _torque_linearisation(program: TrajectoryProgram, Q, knots=None):
         col = np.clip(k + offset, 0, n)
         blocks.append((k, col, block))
     rows, cols, data = [], [], []
-    r_idx = np.arange(_NDOF)
+    r_idx = np.arange(DOF)
     for kk, col, block in blocks:
-        rr = (kk[:, None, None] * _NDOF + r_idx[None, :, None]) + 0 * r_idx[None, None, :]
-        cc = (col[:, None, None] * _NDOF + r_idx[None, None, :]) + 0 * r_idx[None, :, None]
+        rr = (kk[:, None, None] * DOF + r_idx[None, :, None]) + 0 * r_idx[None, None, :]
+        cc = (col[:, None, None] * DOF + r_idx[None, None, :]) + 0 * r_idx[None, :, None]
         rows.append(rr.ravel())
         cols.append(cc.ravel())
         data.append(block.ravel())
-    size = (n + 1) * _NDOF
+    size = (n + 1) * DOF
     J = sp.csr_matrix(
         (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size)
     )
@@ -258,7 +258,7 @@ def _limit_rows(program: TrajectoryProgram, Q) -> list[tuple]:
     rate = (program._diff @ tau_f) / dt
     rmax = np.tile(program.torque_rate_limits, n)
     keep_r = np.flatnonzero(np.abs(rate) >= program.keep * rmax)
-    needed = np.concatenate([keep_t // _NDOF, keep_r // _NDOF, keep_r // _NDOF + 1])
+    needed = np.concatenate([keep_t // DOF, keep_r // DOF, keep_r // DOF + 1])
     _, Jt = _torque_linearisation(program, Q, needed)
     Jr = (program._diff @ Jt) / dt
     return [
@@ -277,8 +277,8 @@ def _goal_rows(program: TrajectoryProgram, Q) -> tuple:
         (
             Jg.ravel(),
             (
-                np.repeat(np.arange(len(goal)), _NDOF),
-                np.tile(n * _NDOF + np.arange(_NDOF), len(goal)),
+                np.repeat(np.arange(len(goal)), DOF),
+                np.tile(n * DOF + np.arange(DOF), len(goal)),
             ),
         ),
         shape=(len(goal), size),
@@ -334,7 +334,7 @@ def _cost_and_bounds(program: TrajectoryProgram, x, m: int, radius: float, penal
     upper = np.tile(problem.upper, n + 1) - x
     lbx = np.clip(lower, -radius, radius)
     ubx = np.clip(upper, -radius, radius)
-    lbx[:_NDOF] = ubx[:_NDOF] = problem.start - x[:_NDOF]
+    lbx[:DOF] = ubx[:DOF] = problem.start - x[:DOF]
     lbx = np.concatenate([lbx, np.zeros(m)])
     ubx = np.concatenate([ubx, np.full(m, np.inf)])
     return H, h, lbx, ubx

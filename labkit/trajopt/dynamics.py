@@ -89,12 +89,11 @@ import numpy as np
 
 from labkit.geometry.chain import HINGE, SLIDE, KinematicChain
 from labkit.geometry.symbolic import mapped_function
-from labkit.robots.arm import FrankaArm
-from labkit.validation import as_configuration, as_configurations
+from labkit.robots.arm import DOF, FrankaArm
+from labkit.validation import as_configuration, as_configurations, instance
 
 __all__ = ["SymbolicDynamics", "Links", "FUNCTIONS", "rnea"]
 
-_NDOF = 7
 #: the Functions a SymbolicDynamics holds, by name (see SymbolicDynamics)
 FUNCTIONS = ("inverse_dynamics", "gravity", "mass_matrix", "jacobian")
 #: offset-rotation entries this close to 0 or ±1 are rounding of exact values (2.2e-16 in
@@ -261,7 +260,7 @@ def _lumped(model, chain, bodies, pose_rot, pose_pos) -> tuple[float, np.ndarray
 def _refuse_unsupported(model: mujoco.MjModel, chain: KinematicChain) -> None:
     """A ``ValueError`` naming the model features ``mj_inverse`` would include that the
     symbolic dynamics does not write (none of them is in the lab's Franka models)."""
-    joints = [model.joint(f"joint{k}").id for k in range(1, _NDOF + 1)]
+    joints = [model.joint(f"joint{k}").id for k in range(1, DOF + 1)]
     dofs = model.jnt_dofadr[joints]
     checks = {
         "dof_dampingpoly": model.dof_dampingpoly[dofs],
@@ -332,7 +331,7 @@ def rnea(links: Links, q, qd, qdd):
         force[i] = links.mass[i] * (accel[i] + ca.cross(wd, c) + ca.cross(w, ca.cross(w, c)))
         moment[i] = inertia @ wd + ca.cross(w, inertia @ w) + ca.cross(c, force[i])
 
-    tau = [None] * _NDOF
+    tau = [None] * DOF
     for i in reversed(range(n)):
         j = int(links.joint[i])
         tau[j] = (
@@ -380,8 +379,8 @@ class SymbolicDynamics:
             )
         self.links = links
         self._cache: dict[tuple[str, int, str], ca.Function] = {}
-        q, qd, qdd = (ca.SX.sym(name, _NDOF) for name in ("q", "qd", "qdd"))
-        zero = ca.SX.zeros(_NDOF)
+        q, qd, qdd = (ca.SX.sym(name, DOF) for name in ("q", "qd", "qdd"))
+        zero = ca.SX.zeros(DOF)
         tau = rnea(links, q, qd, qdd)
         self.inverse_dynamics = ca.Function(
             "inverse_dynamics", [q, qd, qdd], [tau], ["q", "qd", "qdd"], ["tau"]
@@ -408,10 +407,7 @@ class SymbolicDynamics:
     def from_arm(cls, arm) -> SymbolicDynamics:
         """The dynamics of ``arm`` (``labkit.load_arm(...)``), the fingers where its
         simulation state has them, as ``arm.inverse_dynamics`` holds them."""
-        if not isinstance(arm, FrankaArm):
-            raise ValueError(
-                f"arm must be a FrankaArm (labkit.load_arm(...)), got {type(arm).__name__}"
-            )
+        instance(arm, FrankaArm, "arm", "labkit.load_arm()")
         return cls.from_model(arm.model, arm.data.qpos.copy())
 
     # ---------------------------------------------------------------- maps
@@ -453,7 +449,7 @@ class SymbolicDynamics:
                 raise ValueError("positions must be finite")
             rows, count = positions.shape
         fewest = 2 if rest else 3
-        if rows != _NDOF or count < fewest:
+        if rows != DOF or count < fewest:
             raise ValueError(
                 f"positions must be a (7, T) matrix with T >= {fewest} knots (one per column), "
                 f"got shape ({rows}, {count})"
@@ -478,11 +474,11 @@ class SymbolicDynamics:
         """Torques (N, 7) at the rows of ``qs``, ``qds``, ``qdds`` (N, 7 each), in one
         mapped call; one knot may be given as three (7,) vectors (then (7,) comes back)."""
         if np.ndim(qs) == 1:
-            q = as_configuration(qs, _NDOF, "q")
-            qd, qdd = as_configuration(qds, _NDOF, "qd"), as_configuration(qdds, _NDOF, "qdd")
+            q = as_configuration(qs, DOF, "q")
+            qd, qdd = as_configuration(qds, DOF, "qd"), as_configuration(qdds, DOF, "qdd")
             return np.asarray(self.inverse_dynamics(q, qd, qdd)).ravel()
         qs, qds, qdds = (
-            as_configurations(a, _NDOF, n) for a, n in ((qs, "qs"), (qds, "qds"), (qdds, "qdds"))
+            as_configurations(a, DOF, n) for a, n in ((qs, "qs"), (qds, "qds"), (qdds, "qdds"))
         )
         if not qs.shape == qds.shape == qdds.shape:
             raise ValueError(

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from labkit.robots.arm import DOF
 from labkit.trajopt.ipopt_callback import _IpoptSolver
 from labkit.trajopt.ipopt_round import _IpoptRound
 from labkit.trajopt.problem import TrajectoryProblem, finite_differences
@@ -30,7 +31,6 @@ if TYPE_CHECKING:
 
 __all__ = ["SOFT_MINIMUM", "IpoptResult", "solve_ipopt"]
 
-_NDOF = 7
 #: segments within this many of an uncertified one are refined too (solve_ipopt)
 _REFINE_SPREAD = 5
 
@@ -155,7 +155,7 @@ def solve_ipopt(
         iterations += int(stats["iter_count"])
         build += built
         solve += solved
-        guess = np.asarray(out["x"]).reshape(n + 1, _NDOF)
+        guess = np.asarray(out["x"]).reshape(n + 1, DOF)
         check = selection.check(guess)
         history.append(_record(round_, rows, solver, selection, check, stats, built, solved))
         certified = bool(check.free.all())
@@ -192,12 +192,12 @@ class _Nlp:
     @classmethod
     def build(cls, problem: TrajectoryProblem, max_iter: int, options: dict | None) -> _Nlp:
         n = problem.knots
-        nx = _NDOF * (n + 1)
+        nx = DOF * (n + 1)
         lbx = np.tile(problem.lower, n + 1)
         ubx = np.tile(problem.upper, n + 1)
-        lbx[:_NDOF] = ubx[:_NDOF] = problem.start
+        lbx[:DOF] = ubx[:DOF] = problem.start
         x = ca.MX.sym("x", nx)
-        Qx = ca.reshape(x, _NDOF, n + 1)
+        Qx = ca.reshape(x, DOF, n + 1)
         f = ca.sumsqr(Qx[:, 1:] - Qx[:, :-1])
         settings = {
             "print_time": False,
@@ -274,13 +274,13 @@ class _Selection:
         self.dual = dual = {
             "x": np.asarray(out["lam_x"]).ravel(),
             "velocity": lam[off[0] : off[1]],
-            "torque": np.zeros((n + 1, _NDOF)),
-            "rate": np.zeros((n, _NDOF)),
+            "torque": np.zeros((n + 1, DOF)),
+            "rate": np.zeros((n, DOF)),
             "goal": lam[off[3] : off[4]],
             "clearance": np.zeros((len(self.a), self.columns)),
         }
-        dual["torque"][self.torque_knots] = lam[off[1] : off[2]].reshape(-1, _NDOF)
-        dual["rate"][self.rate_knots] = lam[off[2] : off[3]].reshape(-1, _NDOF)
+        dual["torque"][self.torque_knots] = lam[off[1] : off[2]].reshape(-1, DOF)
+        dual["rate"][self.rate_knots] = lam[off[2] : off[3]].reshape(-1, DOF)
         dual["clearance"][rows.group_point, rows.group_column] = lam[off[4] :]
 
     def check(self, guess) -> _Check:
@@ -378,8 +378,8 @@ def _record(round_, rows, solver, selection, check, stats, built, solved) -> dic
         "round": round_,
         "rows": int(rows.R),
         "constraint_rows": int(rows.G),
-        "torque_rows": _NDOF * int(len(selection.torque_knots)),
-        "rate_rows": _NDOF * int(len(selection.rate_knots)),
+        "torque_rows": DOF * int(len(selection.torque_knots)),
+        "rate_rows": DOF * int(len(selection.rate_knots)),
         "missing_torque_knots": int(check.broken),
         "status": stats["return_status"],
         "iterations": int(stats["iter_count"]),

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.sparse as sp
 
+from labkit.robots.arm import DOF
 from labkit.trajopt.casadi_numpy import _Buffered, _pattern
 from labkit.trajopt.problem import finite_differences
 from labkit.validation import positive
@@ -19,8 +20,6 @@ if TYPE_CHECKING:
     from labkit.trajopt.program import TrajectoryProgram
 
 __all__ = ["_IpoptRound"]
-
-_NDOF = 7
 
 
 @dataclass(frozen=True)
@@ -88,13 +87,13 @@ class _IpoptRound:
     ):
         self.program = program
         n = program.knots
-        self.n, self.nx = n, _NDOF * (n + 1)
+        self.n, self.nx = n, DOF * (n + 1)
         self._torque_rows(torque_knots, rate_knots)
         obstacles = self._clearance_groups(a, b, s, pi, ri, soft)
         self._mapped_functions(obstacles)
         self._sums()
         self.goal_rows = 3 + (program.goal_cos is not None)
-        sizes = [_NDOF * n, _NDOF * len(self.torque_knots), _NDOF * len(self.rate_knots)]
+        sizes = [DOF * n, DOF * len(self.torque_knots), DOF * len(self.rate_knots)]
         sizes += [self.goal_rows, self.G]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])
         self.ng = int(self.offsets[-1])
@@ -198,27 +197,27 @@ class _IpoptRound:
     # ------------------------------------------------------------ patterns
     def _jacobian_pattern(self) -> None:
         n, dt, off = self.n, self.program.dt, self.offsets
-        j = np.arange(_NDOF)
+        j = np.arange(DOF)
         k = np.arange(n)
         # velocities: (q_{k+1} − q_k) / dt, constant
-        vr = np.tile(_NDOF * k[:, None] + j, 2).ravel()
-        vc = np.concatenate([_NDOF * k[:, None] + j, _NDOF * (k + 1)[:, None] + j], 1).ravel()
-        self._v_data = np.tile(np.concatenate([-np.ones(_NDOF), np.ones(_NDOF)]) / dt, n)
+        vr = np.tile(DOF * k[:, None] + j, 2).ravel()
+        vc = np.concatenate([DOF * k[:, None] + j, DOF * (k + 1)[:, None] + j], 1).ravel()
+        self._v_data = np.tile(np.concatenate([-np.ones(DOF), np.ones(DOF)]) / dt, n)
         # torques: blocks (offset o, evaluated knot e, row i, column j) of ∂τ_e/∂q onto
         # knot clip(e + o); a torque row takes its knot's blocks, a rate row
         # (τ_{k+1} − τ_k) / dt those of knot k+1 and, negated, of knot k
         E, m = self.evaluated, len(self.evaluated)
-        shape = (3, m, _NDOF, _NDOF)
+        shape = (3, m, DOF, DOF)
         entry = np.arange(int(np.prod(shape))).reshape(shape)
         col = np.broadcast_to(
-            np.clip(E[None, :] + np.array([-1, 0, 1])[:, None], 0, n)[:, :, None, None] * _NDOF + j,
+            np.clip(E[None, :] + np.array([-1, 0, 1])[:, None], 0, n)[:, :, None, None] * DOF + j,
             shape,
         )
 
         def rows_of(count):
             return np.broadcast_to(
-                np.arange(count)[None, :, None, None] * _NDOF + j[None, None, :, None],
-                (3, count, _NDOF, _NDOF),
+                np.arange(count)[None, :, None, None] * DOF + j[None, None, :, None],
+                (3, count, DOF, DOF),
             ).ravel()
 
         self._torque_entries = entry[:, self._pos_t].ravel()
@@ -231,29 +230,29 @@ class _IpoptRound:
         rr = np.tile(rows_of(len(self._pos_up)), 2)
         rc = np.concatenate([col[:, self._pos_up].ravel(), col[:, self._pos_down].ravel()])
         # goal rows: the last knot
-        gr = np.repeat(np.arange(self.goal_rows), _NDOF)
-        gc = np.tile(_NDOF * n + j, self.goal_rows)
+        gr = np.repeat(np.arange(self.goal_rows), DOF)
+        gc = np.tile(DOF * n + j, self.goal_rows)
         # clearance rows: (1 − s) at knot a, s at knot b of the row's point
-        cr = np.repeat(np.arange(self.G), 2 * _NDOF)
+        cr = np.repeat(np.arange(self.G), 2 * DOF)
         a, b = self.pa[self.group_where], self.pb[self.group_where]
-        cc = np.concatenate([_NDOF * a[:, None] + j, _NDOF * b[:, None] + j], 1).ravel()
+        cc = np.concatenate([DOF * a[:, None] + j, DOF * b[:, None] + j], 1).ravel()
         rows = np.concatenate([vr, off[1] + tr, off[2] + rr, off[3] + gr, off[4] + cr])
         cols = np.concatenate([vc, tc, rc, gc, cc])
         self.jac_sparsity, self._jac_where, self._jac_nnz = _pattern(rows, cols, (self.ng, self.nx))
 
     def _hessian_pattern(self) -> None:
         n = self.n
-        j = np.arange(_NDOF)
+        j = np.arange(DOF)
         entries = []  # (rows, cols) of each group's full blocks
         # the cost 2 DᵀD: diagonal blocks (k, k) and off-diagonal (k, k ± 1), diagonal only
         k = np.arange(n)
-        lo, hi = (_NDOF * k[:, None] + j).ravel(), (_NDOF * (k + 1)[:, None] + j).ravel()
+        lo, hi = (DOF * k[:, None] + j).ravel(), (DOF * (k + 1)[:, None] + j).ravel()
         entries.append((np.concatenate([lo, hi, lo, hi]), np.concatenate([lo, hi, hi, lo])))
         self._cost_data = np.concatenate([np.full(2 * len(lo), 2.0), np.full(2 * len(lo), -2.0)])
         # torques: the 21 local variables of evaluated knot e onto clip(e − 1), e, clip(e + 1)
         E, m = self.evaluated, len(self.evaluated)
-        local = (np.clip(E[:, None] + np.array([-1, 0, 1]), 0, n)[:, :, None] * _NDOF + j).reshape(
-            m, 3 * _NDOF
+        local = (np.clip(E[:, None] + np.array([-1, 0, 1]), 0, n)[:, :, None] * DOF + j).reshape(
+            m, 3 * DOF
         )
         entries.append(
             (
@@ -262,14 +261,14 @@ class _IpoptRound:
             )
         )
         # goal: the last knot
-        g = _NDOF * n + j
-        entries.append((np.repeat(g, _NDOF), np.tile(g, _NDOF)))
+        g = DOF * n + j
+        entries.append((np.repeat(g, DOF), np.tile(g, DOF)))
         # clearance points: blocks (a, a), (a, b), (b, a), (b, b)
         a, b = self.pa, self.pb
         ends = np.stack([a, a, b, b]), np.stack([a, b, a, b])  # (4, U)
-        r = ends[0][:, :, None, None] * _NDOF + j[None, None, :, None]
-        c = ends[1][:, :, None, None] * _NDOF + j[None, None, None, :]
-        shape = (4, self.U, _NDOF, _NDOF)
+        r = ends[0][:, :, None, None] * DOF + j[None, None, :, None]
+        c = ends[1][:, :, None, None] * DOF + j[None, None, None, :]
+        shape = (4, self.U, DOF, DOF)
         entries.append((np.broadcast_to(r, shape).ravel(), np.broadcast_to(c, shape).ravel()))
         s = self.ps
         self._point_weights = np.stack([(1 - s) ** 2, (1 - s) * s, s * (1 - s), s**2])
@@ -328,7 +327,7 @@ class _IpoptRound:
             grads[sel] = grad.T
             hessians[sel] = hess.reshape(3, len(sel), 3).transpose(1, 0, 2)
         values -= self.radius
-        jac = np.asarray(jac).reshape(-1, self.U, _NDOF)
+        jac = np.asarray(jac).reshape(-1, self.U, DOF)
         jc = np.stack([jac[3 * self.spheres + c, self.where] for c in range(3)], axis=1)
         row = np.einsum("rc,rcj->rj", grads, jc)  # (R, 7): ∇_q c_r at the row's point
         if self.soft is None:
@@ -348,11 +347,11 @@ class _IpoptRound:
 
     def constraints(self, x) -> np.ndarray:
         n, dt = self.n, self.program.dt
-        Q = np.asarray(x, dtype=float).reshape(n + 1, _NDOF)
+        Q = np.asarray(x, dtype=float).reshape(n + 1, DOF)
         if len(self.evaluated):
             tau = self._torques(*self._knot_inputs(Q))[0].T  # (m, 7)
         else:
-            tau = np.zeros((0, _NDOF))
+            tau = np.zeros((0, DOF))
         values = self._group_values(self._clearance(Q, 0))
         return np.concatenate(
             [
@@ -367,11 +366,11 @@ class _IpoptRound:
     def jacobian(self, x) -> np.ndarray:
         """The nonzeros of ``∂g/∂x`` in :attr:`jac_sparsity`'s order."""
         n, dt = self.n, self.program.dt
-        Q = np.asarray(x, dtype=float).reshape(n + 1, _NDOF)
+        Q = np.asarray(x, dtype=float).reshape(n + 1, DOF)
         m = len(self.evaluated)
         if m:
             dq, dqd, dqdd = (
-                d.reshape(_NDOF, m, _NDOF).transpose(1, 0, 2)
+                d.reshape(DOF, m, DOF).transpose(1, 0, 2)
                 for d in self._torque_jac(*self._knot_inputs(Q))
             )
             blocks = np.stack(
@@ -400,12 +399,12 @@ class _IpoptRound:
     def hessian(self, x, lam_f: float, lam_g) -> np.ndarray:
         """The nonzeros of the upper triangle of ``∇²(λ_f f + λ_gᵀ g)`` (class docstring)."""
         n, dt, off = self.n, self.program.dt, self.offsets
-        Q = np.asarray(x, dtype=float).reshape(n + 1, _NDOF)
+        Q = np.asarray(x, dtype=float).reshape(n + 1, DOF)
         lam = np.asarray(lam_g, dtype=float).ravel()
         E, m = self.evaluated, len(self.evaluated)
-        lam_rate = lam[off[2] : off[3]].reshape(-1, _NDOF) / dt
-        mu = np.zeros((m, _NDOF))
-        np.add.at(mu, self._pos_t, lam[off[1] : off[2]].reshape(-1, _NDOF))
+        lam_rate = lam[off[2] : off[3]].reshape(-1, DOF) / dt
+        mu = np.zeros((m, DOF))
+        np.add.at(mu, self._pos_t, lam[off[1] : off[2]].reshape(-1, DOF))
         np.add.at(mu, self._pos_up, lam_rate)
         np.add.at(mu, self._pos_down, -lam_rate)
         if m:
@@ -422,7 +421,7 @@ class _IpoptRound:
         lam_c = lam_g[self.group] * d.weights
         jc, grads, hessians = d.centre_jacobians, d.gradients, d.hessians
         pulled = jc.transpose(0, 2, 1) @ (lam_c[:, None, None] * hessians) @ jc  # (R, 7, 7)
-        blocks = (self._per_point @ pulled.reshape(self.R, -1)).reshape(self.U, _NDOF, _NDOF)
+        blocks = (self._per_point @ pulled.reshape(self.R, -1)).reshape(self.U, DOF, DOF)
         if self.soft is not None:
             # − β λ_g (Σ_r w_r ∇c_r ∇c_rᵀ − ∇h ∇hᵀ)
             spread = self._per_point @ (
@@ -431,14 +430,14 @@ class _IpoptRound:
                 lam_g[:, None]
                 * (d.group_row[:, :, None] * d.group_row[:, None, :]).reshape(self.G, -1)
             )
-            blocks -= self.soft * spread.reshape(self.U, _NDOF, _NDOF)
+            blocks -= self.soft * spread.reshape(self.U, DOF, DOF)
         G = np.bincount(
             self._per_centre,
             weights=(lam_c[:, None] * grads).ravel(),
             minlength=self._centre_size,
         ).reshape(-1, self.U)
         P = self._points(Q)
-        second = self._centres_hess_map(P, G.T)[0].reshape(_NDOF, self.U, _NDOF)
+        second = self._centres_hess_map(P, G.T)[0].reshape(DOF, self.U, DOF)
         blocks += second.transpose(1, 0, 2)
         point = (self._point_weights[:, :, None, None] * blocks[None]).ravel()
         data = np.concatenate([float(lam_f) * self._cost_data, torque.ravel(), goal.ravel(), point])

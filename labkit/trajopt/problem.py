@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from labkit.robots.arm import DOF
 from labkit.validation import as_configuration, format_q
 
 if TYPE_CHECKING:
@@ -280,7 +281,7 @@ class TrajectoryProblem:
     def __post_init__(self):
         set_ = object.__setattr__
         arm = self.arm
-        if not hasattr(arm, "inverse_dynamics") or getattr(arm, "ndof", None) != 7:
+        if not hasattr(arm, "inverse_dynamics") or getattr(arm, "ndof", None) != DOF:
             raise ValueError(
                 f"arm must be a labkit FrankaArm (labkit.load_arm), got {type(arm).__name__}"
             )

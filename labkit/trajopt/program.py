@@ -47,6 +47,7 @@ import scipy.sparse as sp
 
 from labkit.geometry.symbolic import SymbolicArm
 from labkit.geometry.symbolic_distance import sphere_plane, sphere_rounded_box
+from labkit.robots.arm import DOF
 from labkit.trajopt.casadi_numpy import _Buffered
 from labkit.trajopt.convex import QP_SOLVERS, ConvexStep, convex_step
 from labkit.trajopt.dynamics import SymbolicDynamics
@@ -54,8 +55,6 @@ from labkit.trajopt.problem import TrajectoryProblem, finite_differences
 from labkit.validation import positive
 
 __all__ = ["TrajectoryProgram", "Violations"]
-
-_NDOF = 7
 
 
 @dataclass(frozen=True)
@@ -238,7 +237,7 @@ class TrajectoryProgram:
     # ------------------------------------------------------------ functions
     def _build_functions(self) -> None:
         geometry = self.geometry
-        q = ca.SX.sym("q", _NDOF)
+        q = ca.SX.sym("q", DOF)
         centres = geometry.sphere_centres(q)  # (S, 3)
         self._centres = ca.Function("centres", [q], [centres])
         flat = ca.vec(centres.T)  # (3S,): sphere s at 3s … 3s+2
@@ -299,8 +298,8 @@ class TrajectoryProgram:
             "goal_hess", [q, lam_goal], [ca.hessian(ca.dot(lam_goal, goal), q)[0]]
         )
         # τ_k of (q_{k−1}, q_k, q_{k+1}) by central differences, and μᵀ τ_k's Hessian (21, 21)
-        q3, mu = ca.SX.sym("q3", 3 * _NDOF), ca.SX.sym("mu", _NDOF)
-        before, here, after = q3[:_NDOF], q3[_NDOF : 2 * _NDOF], q3[2 * _NDOF :]
+        q3, mu = ca.SX.sym("q3", 3 * DOF), ca.SX.sym("mu", DOF)
+        before, here, after = q3[:DOF], q3[DOF : 2 * DOF], q3[2 * DOF :]
         tau = self.dynamics.inverse_dynamics(
             here, (after - before) / (2 * self.dt), (after - 2 * here + before) / self.dt**2
         )
@@ -314,7 +313,7 @@ class TrajectoryProgram:
         self._buffered: dict[tuple[str, int | None], _Buffered] = {}
         self._torques = self.dynamics.mapped("inverse_dynamics", n + 1)
         # the cost's finite-difference operator D (N·7, (N+1)·7): D x = vec(q_{k+1} − q_k)
-        eye = sp.identity(_NDOF, format="csr")
+        eye = sp.identity(DOF, format="csr")
         diff = sp.diags([-np.ones(n), np.ones(n)], [0, 1], shape=(n, n + 1), format="csr")
         self._diff = sp.kron(diff, eye, format="csc")
         # interpolation of the checked points: P = W Q, W (M, N+1)
