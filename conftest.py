@@ -19,6 +19,21 @@ if (
     os.environ["LABKIT_SUBMISSION"] = "solutions"
 
 
+def pytest_configure(config):
+    """A clean clone has no numba cache (beside ``labkit/geometry/compiled.py``): the passes
+    are compiled here, once, before xdist's workers, the notebooks' kernels and the graders'
+    servers each compile them side by side (27 s on one idle core; in a clean-clone CI run,
+    four processes did, about 100 s of test time). Not in an xdist worker (its controller
+    did it) nor in a grading run (``--labkit-results``: the grader's servers warm up)."""
+    if hasattr(config, "workerinput") or config.getoption("labkit_results", None):
+        return
+    cache = Path(__file__).resolve().parent / "labkit" / "geometry" / "__pycache__"
+    if not any(cache.glob("compiled.*.nbi")):
+        from labkit.geometry.compiled import warm_up
+
+        warm_up()
+
+
 def pytest_collection_modifyitems(config, items):
     """Notebooks and the graded tests (run on the reference) are ``long``: the quick tier
     (``pytest -m "not long"``) skips them, and the tests marked so where they are defined.
