@@ -29,8 +29,10 @@ pytest run is forked from a process that has already imported the topic.
 from __future__ import annotations
 
 import functools
+import json
 import os
 import subprocess
+from pathlib import Path
 
 import pytest
 
@@ -66,10 +68,45 @@ def turn() -> int:
     return int(count) if count.isdigit() else 0
 
 
+#: seconds per graded test on the reference (scripts/time_graded_tests.py writes it)
+DURATIONS = json.loads(
+    (Path(__file__).parent / "fixtures" / "wrong" / "durations.json").read_text()
+)
+
+
+@functools.cache
+def _weight(label: str) -> float:
+    return weight(next(a for a in ANSWERS if a.label == label))
+
+
+def weight(answer) -> float:
+    """What a commit's quarter adds by holding ``answer``, in seconds of the reference: the
+    tests it reaches but must pass (those it must fail are graded both ways on every commit),
+    and a second for the runs they need (a forked pytest run takes 0.3-0.5 s)."""
+    times = DURATIONS.get(answer.topic, {})
+    reached = wrong_answers.reached_tests(answer, list(times))
+    return 1.0 + sum(times[name] for name in reached if name not in answer.expect)
+
+
+@functools.cache
+def _quarters() -> dict[str, int]:
+    """Each fixture's quarter: the costliest first, each into the quarter that weighs least so
+    far (and, among equals, the one with fewest). Dealt in their order instead, both ARS groups had a member in two quarters of the
+    four (each four ARS runs more, both ways), and a clean-clone CI run took 849 s on one
+    commit and 963 s three commits later."""
+    loads, counts, quarters = [0.0] * ROTATION, [0] * ROTATION, {}
+    for answer in sorted(ANSWERS, key=lambda a: (-_weight(a.label), a.label)):
+        lightest = min(range(ROTATION), key=lambda k: (loads[k], counts[k], k))
+        quarters[answer.label] = lightest
+        loads[lightest] += _weight(answer.label)
+        counts[lightest] += 1
+    return quarters
+
+
 @functools.cache
 def quarter(at: int) -> frozenset[str]:
     """The fixtures graded both ways on every test they reach at turn ``at``."""
-    return frozenset(a.label for i, a in enumerate(ANSWERS) if i % ROTATION == at % ROTATION)
+    return frozenset(label for label, q in _quarters().items() if q == at % ROTATION)
 
 
 BOTH_WAYS = quarter(turn())
@@ -125,6 +162,8 @@ def test_every_commit_grades_each_group_on_what_it_must_pass():
             assert any(grades_what_it_must_pass(a, at) for a in members), (at, answer.label)
     for answer in ANSWERS:
         assert any(grades_what_it_must_pass(answer, at) for at in range(ROTATION)), answer.label
+    loads = [sum(_weight(a.label) for a in ANSWERS if a.label in quarter(at)) for at in range(4)]
+    assert max(loads) <= 1.1 * min(loads), loads  # every commit grades about as much
 
 
 def _scale(answer) -> float:

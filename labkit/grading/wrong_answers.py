@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import functools
 import re
 import sys
 import tempfile
@@ -125,7 +126,21 @@ def build(answer: WrongAnswer, folder: Path, root: Path = ROOT) -> Path:
 def changed(answer: WrongAnswer, root: Path = ROOT) -> frozenset[str]:
     """The reference's top-level names that ``answer``'s patch changes, and every function of
     the module that names one (:func:`labkit.grading.reach.affected`)."""
-    return reach.affected(*_patched(answer, root))
+    return _affected(*_patched(answer, root))
+
+
+@functools.lru_cache(maxsize=256)
+def _affected(reference: str, patched: str) -> frozenset[str]:
+    """:func:`labkit.grading.reach.affected` once per patch (40 ms; the suite asks once to
+    deal the fixtures into quarters and once more to grade each)."""
+    return reach.affected(reference, patched)
+
+
+@functools.lru_cache(maxsize=16)
+def _graded_reach(source: str) -> dict[str, frozenset[str]]:
+    """:func:`labkit.grading.reach.graded_reach` once per source (0.2 s for a topic's tests;
+    the suite asks once per fixture)."""
+    return reach.graded_reach(source)
 
 
 def reached_tests(answer: WrongAnswer, tests: Sequence[str], root: Path = ROOT) -> list[str]:
@@ -134,7 +149,7 @@ def reached_tests(answer: WrongAnswer, tests: Sequence[str], root: Path = ROOT) 
     Raises ``ValueError`` when a test the fixture expects to fail is not among them (the
     reading of the sources missed a way in: grade that fixture on every test)."""
     source = (Path(root) / "tests" / "graded" / f"test_{answer.topic}.py").read_text()
-    picked = reach.select(tests, reach.graded_reach(source), changed(answer, root))
+    picked = reach.select(tests, _graded_reach(source), changed(answer, root))
     missed = sorted(set(answer.expect) - {t.partition("[")[0] for t in picked})
     if missed:
         raise ValueError(
