@@ -74,11 +74,6 @@ DURATIONS = json.loads(
 )
 
 
-@functools.cache
-def _weight(label: str) -> float:
-    return weight(next(a for a in ANSWERS if a.label == label))
-
-
 def weight(answer) -> float:
     """What a commit's quarter adds by holding ``answer``, in seconds of the reference: the
     tests it reaches but must pass (those it must fail are graded both ways on every commit),
@@ -89,16 +84,22 @@ def weight(answer) -> float:
 
 
 @functools.cache
+def weights() -> dict[str, float]:
+    """:func:`weight` of every fixture, by label."""
+    return {answer.label: weight(answer) for answer in ANSWERS}
+
+
+@functools.cache
 def _quarters() -> dict[str, int]:
     """Each fixture's quarter: the costliest first, each into the quarter that weighs least so
-    far (and, among equals, the one with fewest). Dealt in their order instead, both ARS groups had a member in two quarters of the
-    four (each four ARS runs more, both ways), and a clean-clone CI run took 849 s on one
-    commit and 963 s three commits later."""
+    far (and, among equals, the one with fewest). Dealt in their order instead, both ARS
+    groups had a member in two quarters of the four (each four ARS runs more, both ways), and
+    a clean-clone CI run took 849 s on one commit and 963 s three commits later."""
     loads, counts, quarters = [0.0] * ROTATION, [0] * ROTATION, {}
-    for answer in sorted(ANSWERS, key=lambda a: (-_weight(a.label), a.label)):
+    for label, cost in sorted(weights().items(), key=lambda item: (-item[1], item[0])):
         lightest = min(range(ROTATION), key=lambda k: (loads[k], counts[k], k))
-        quarters[answer.label] = lightest
-        loads[lightest] += _weight(answer.label)
+        quarters[label] = lightest
+        loads[lightest] += cost
         counts[lightest] += 1
     return quarters
 
@@ -162,7 +163,7 @@ def test_every_commit_grades_each_group_on_what_it_must_pass():
             assert any(grades_what_it_must_pass(a, at) for a in members), (at, answer.label)
     for answer in ANSWERS:
         assert any(grades_what_it_must_pass(answer, at) for at in range(ROTATION)), answer.label
-    loads = [sum(_weight(a.label) for a in ANSWERS if a.label in quarter(at)) for at in range(4)]
+    loads = [sum(weights()[label] for label in quarter(at)) for at in range(ROTATION)]
     assert max(loads) <= 1.1 * min(loads), loads  # every commit grades about as much
 
 
