@@ -30,7 +30,7 @@ from labkit.grading.proxies import RemoteObject
 from labkit.grading.sandbox import WorkerProcess, site_folders
 from labkit.robots import _pickle as _robot_pickle
 
-__all__ = ["Call", "robot_token"]
+__all__ = ["Call", "forwarded", "robot_token"]
 
 
 @functools.lru_cache(maxsize=4096)
@@ -56,7 +56,7 @@ def _own_class(cls: type) -> bool:
     return "<" in cls.__qualname__ or not _importable_module(cls.__module__)
 
 
-def _forwarded(obj) -> bool:
+def forwarded(obj) -> bool:
     """Whether ``obj`` stays in the grader and is called back: the test's own functions,
     lambdas and closures, and partials and bound methods of them or of the test's own objects.
     A library function travels by name, and a partial or bound method of one by value (its
@@ -66,9 +66,9 @@ def _forwarded(obj) -> bool:
     if isinstance(obj, types.FunctionType):
         return "<" in obj.__qualname__ or not _importable_module(obj.__module__)
     if isinstance(obj, functools.partial):
-        return _forwarded(obj.func)
+        return forwarded(obj.func)
     if isinstance(obj, types.MethodType):
-        return _forwarded(obj.__func__) or _own_class(type(obj.__self__))
+        return forwarded(obj.__func__) or _own_class(type(obj.__self__))
     return isinstance(obj, types.BuiltinMethodType) and not isinstance(
         getattr(obj, "__self__", None), types.ModuleType | type(None)
     )
@@ -143,7 +143,7 @@ class _Pickler(pickle.Pickler):
             return self.call.once(obj)
         if kind == "remote":
             return ("object", obj._check(self.call.worker))
-        if _forwarded(obj):
+        if forwarded(obj):
             return ("callback", self.call.worker.callback_id(obj))
         return None
 

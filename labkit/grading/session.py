@@ -22,7 +22,7 @@ from labkit.grading import template as templates
 from labkit.grading import wire
 from labkit.grading.calls import Call, robot_token
 from labkit.grading.feedback import StudentException, TimeLimitExceeded, Where, describe_exit
-from labkit.grading.proxies import ProxyModule, RemoteObject
+from labkit.grading.proxies import ProxyFunction, ProxyModule, RemoteObject
 from labkit.grading.sandbox import DEFAULT_MEMORY_LIMIT, Staging, WorkerProcess, release_core
 from labkit.robots import _pickle as _robot_pickle
 from labkit.submission import ROOT, GraderInterrupt, SubmissionError, topics
@@ -357,6 +357,35 @@ class Session:
         reply = self.request(("call", topic, name, args, kwargs))
         self._apply_effects(reply, args, kwargs)
         return self._answer(reply, name)
+
+    def loop(self, function: ProxyFunction, simulator, args: list, kwargs: dict, slot, command):
+        """Run ``simulator`` in the worker with the submission's ``function`` as its controller
+        in ``slot`` (see :mod:`labkit.grading.loops`): what it asked and answered at each step.
+        What the loop did to the robots among the command's arguments comes back as a call's
+        effects do."""
+        if function._problem is not None:
+            raise SubmissionError(function._problem)
+        topic, name = function._topic, function.__name__
+        refused = self.refused.get(topic, {}).get(name)
+        if refused is not None and name not in self.substitutes.get(topic, {}):
+            raise SubmissionError(refused)
+        template = (tuple(command.args), dict(command.kwargs))
+        message = ("loop", topic, name, simulator, args, kwargs, slot, template, command.shape)
+        reply = self.request(message)
+        self._apply_effects(reply, *template)
+        recorded = self._answer(reply, name)
+        if not (
+            isinstance(recorded, dict)
+            and isinstance(recorded.get("inputs"), np.ndarray)
+            and isinstance(recorded.get("answers"), np.ndarray)
+            and isinstance(recorded.get("stop"), list)
+            and len(recorded["stop"]) <= 1
+            and recorded["inputs"].ndim == 2
+            and recorded["answers"].shape[1:] == tuple(command.shape)
+            and len(recorded["inputs"]) == len(recorded["answers"]) + len(recorded["stop"])
+        ):
+            raise SubmissionError("the process running your code sent a malformed answer")
+        return recorded
 
     def _apply_effects(self, reply: tuple[dict, list[bytes]], args: tuple, kwargs: dict) -> None:
         """Do to the grader's arguments what the call did to the worker's copies: new

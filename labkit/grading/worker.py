@@ -21,6 +21,9 @@ It answers requests (pickled, from the grader) one at a time:
   which the grader answers with ``("return", value)`` or ``("raise", type, message)``.
   An answer to a call also carries its ``effects``: the arrays and robots among the
   arguments that the call changed, so that side effects reach the grader as in-process;
+- ``("loop", topic, name, simulator, args, kwargs, slot, command, shape)`` runs a closed
+  loop with the submission's function as the controller (:func:`labkit.grading.loops.record`)
+  and answers as a call does, with what each step asked and answered;
 - ``("seed", n)`` seeds numpy's legacy global generator and ``random`` (sent before each
   test, no answer), so that code using them gets the same numbers every run;
 - ``("substitute", topic, {name: function})`` puts the grader's functions (called back) in
@@ -50,6 +53,7 @@ import types
 from pathlib import Path
 from typing import Any
 
+from labkit.grading import loops
 from labkit.grading.wire import (
     EncodeError,
     FrameReader,
@@ -306,23 +310,27 @@ class _Worker:
     def call(self, topic: str, name: str, args: tuple, kwargs: dict) -> None:
         self.invoke(lambda: getattr(self.module(topic), name), args, kwargs, effects=True)
 
-    def invoke(self, target, args: tuple, kwargs: dict, effects: bool = False) -> None:
+    def invoke(
+        self, target, args: tuple, kwargs: dict, effects: bool = False, watched=None
+    ) -> None:
         """Call ``target()(*args, **kwargs)`` and send the result (or what it raised).
 
-        With ``effects``, what the call did to its arguments comes back with the answer:
-        the new contents of every array argument it changed in place and the state of every
-        robot it changed, so that the grader's copies end up as they would in-process.
+        With ``effects``, what the call did to its arguments (or to ``watched``, another
+        ``(args, kwargs)``) comes back with the answer: the new contents of every array
+        argument it changed in place and the state of every robot it changed, so that the
+        grader's copies end up as they would in-process.
         """
-        before = self.snapshot(args, kwargs) if effects else None
+        args_seen, kwargs_seen = watched if watched is not None else (args, kwargs)
+        before = self.snapshot(args_seen, kwargs_seen) if effects else None
         try:
             value = target()(*args, **kwargs)
         except BaseException as error:  # noqa: BLE001 - every student error is reported
-            self.reply("error", before, args, kwargs, **self.error_fields(error))
+            self.reply("error", before, args_seen, kwargs_seen, **self.error_fields(error))
             return
         try:
-            self.reply("result", before, args, kwargs, value=(value,))
+            self.reply("result", before, args_seen, kwargs_seen, value=(value,))
         except EncodeError as error:
-            self.reply("bad_return", before, args, kwargs, message=str(error))
+            self.reply("bad_return", before, args_seen, kwargs_seen, message=str(error))
 
     def reply(self, kind: str, before, args, kwargs, value: tuple = (), **fields) -> None:
         """Send an answer: ``value`` (a 1-tuple) encoded safely, and the argument effects."""
@@ -446,6 +454,15 @@ class _Worker:
                 target = args if isinstance(slot, int) else kwargs
                 target[slot] = self.robot(*target[slot][1:])
             self.call(topic, name, tuple(args), kwargs)
+        elif request[0] == "loop":  # a closed loop with a submission's function inside
+            _, topic, name, simulator, args, kwargs, slot, command, shape = request
+            self.invoke(
+                lambda: loops.record,
+                (getattr(self.module(topic), name), simulator, args, kwargs, slot, command, shape),
+                {},
+                effects=True,
+                watched=command,
+            )
         elif request[0] == "objcall":  # a method (or the object itself) of a handle
             _, ident, name, args, kwargs = request
             target = self.objects[ident]

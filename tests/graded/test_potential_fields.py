@@ -25,6 +25,7 @@ import pytest
 import labkit
 from labkit import reactive
 from labkit.grading.checks import difference_quotient, fmt, graded_with, returned_array
+from labkit.grading.loops import QD, Command, Q, at_time, closed_loop
 from labkit.world2d import Circle, Rect, World2D
 
 
@@ -510,18 +511,19 @@ def _point_obstacle_run(pf, mode: str, offset) -> tuple[reactive.Run, np.ndarray
     student = labkit.load_arm("empty", obstacles=obstacles, actuation=actuation)
     points = ball[None]
     if mode == "velocity":
-        command = _command(pf.velocity_controller, "velocity_controller")
-
-        def controller(t, q, qd):
-            return command(student, q, goal.copy(), points.copy(), **POINT_GAINS)
+        name, args, gains = "velocity_controller", (student, Q, goal, points), POINT_GAINS
     else:
-        command = _command(pf.torque_controller, "torque_controller")
-
-        def controller(t, q, qd):
-            return command(student, q, qd, goal.copy(), points.copy(), **TORQUE_GAINS)
-
-    run = reactive.simulate(
-        sim, controller, POINT_SECONDS[mode], goal, mode=mode, obstacles=["ball"], tolerance=0.02
+        name, args, gains = "torque_controller", (student, Q, QD, goal, points), TORQUE_GAINS
+    controller = Command(getattr(pf, name), name, (7,), args, gains)
+    run = closed_loop(
+        reactive.simulate,
+        sim,
+        controller,
+        POINT_SECONDS[mode],
+        goal,
+        mode=mode,
+        obstacles=["ball"],
+        tolerance=0.02,
     )
     return run, ball
 
@@ -637,15 +639,15 @@ def _box_runs(pf, lower_offset, upper_offset, goal_offsets):
     student = labkit.load_arm("empty")
     x0 = student.fk(student.home)[0]
     lower, upper = x0 + np.array(lower_offset), x0 + np.array(upper_offset)
-    command = _command(pf.box_controller, "box_controller")
     for offset in goal_offsets:
         goal = x0 + np.array(offset)
         sim = labkit.load_arm("empty")
-
-        def controller(t, q, qd, goal=goal):
-            return command(student, q, goal.copy(), lower.copy(), upper.copy(), **BOX_GAINS)
-
-        run = reactive.simulate(sim, controller, BOX_SECONDS, goal, obstacles=["floor"])
+        controller = Command(
+            pf.box_controller, "box_controller", (7,), (student, Q, goal, lower, upper), BOX_GAINS
+        )
+        run = closed_loop(
+            reactive.simulate, sim, controller, BOX_SECONDS, goal, obstacles=["floor"]
+        )
         margin = np.minimum(run.ee - lower, upper - run.ee)
         k = int(np.argmin(margin.min(axis=1)))
         assert margin.min() > 0, (
@@ -714,14 +716,19 @@ def _table_run(
     sim = labkit.load_arm(scene, obstacles=list(obstacles))
     q0 = reactive.inverse_kinematics(sim, np.array(start))
     goal = np.array(goal, dtype=float)
-    command = _command(pf.whole_body_controller, "whole_body_controller")
     names = list(names)
-
-    def controller(t, q, qd):
-        return command(student, q, goal.copy(), list(names), **gains)
-
-    return reactive.simulate(
-        sim, controller, duration, goal, q0=q0, obstacles=names, tolerance=tolerance
+    controller = Command(
+        pf.whole_body_controller, "whole_body_controller", (7,), (student, Q, goal, names), gains
+    )
+    return closed_loop(
+        reactive.simulate,
+        sim,
+        controller,
+        duration,
+        goal,
+        q0=q0,
+        obstacles=names,
+        tolerance=tolerance,
     )
 
 
@@ -920,20 +927,15 @@ def _moving_run(
     path = _ball_path(hold, offset, direction)
     student, sim = labkit.load_arm("moving_obstacle"), labkit.load_arm("moving_obstacle")
     q0 = reactive.inverse_kinematics(sim, hold)
-    command = _command(pf.moving_obstacle_controller, "moving_obstacle_controller")
-
-    def controller(t, q, qd):
-        return command(
-            student,
-            q,
-            hold.copy(),
-            path.position(t),
-            path.velocity(t),
-            **WHOLE_GAINS,
-            horizon=horizon,
-        )
-
-    return reactive.simulate(
+    controller = Command(
+        pf.moving_obstacle_controller,
+        "moving_obstacle_controller",
+        (7,),
+        (student, Q, hold, at_time(path.position), at_time(path.velocity)),
+        {**WHOLE_GAINS, "horizon": horizon},
+    )
+    return closed_loop(
+        reactive.simulate,
         sim,
         controller,
         seconds,
@@ -1126,14 +1128,15 @@ def _planned_run(pf, obstacles, waypoints, sweep) -> reactive.Run:
     ball = labkit.Sphere(sweep.position(0.0), 0.05, name="moving_obstacle", moving=True)
     scene = [*obstacles, ball]
     student, sim = labkit.load_arm("table", obstacles=scene), labkit.load_arm("table", scene)
-    command = _command(pf.planned_controller, "planned_controller")
-
-    def controller(t, q, qd):
-        return command(
-            student, q, waypoints.copy(), sweep.position(t), sweep.velocity(t), **PLANNED_GAINS
-        )
-
-    return reactive.simulate(
+    controller = Command(
+        pf.planned_controller,
+        "planned_controller",
+        (7,),
+        (student, Q, waypoints, at_time(sweep.position), at_time(sweep.velocity)),
+        PLANNED_GAINS,
+    )
+    return closed_loop(
+        reactive.simulate,
         sim,
         controller,
         PLANNED_SECONDS,
