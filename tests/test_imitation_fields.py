@@ -6,7 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labkit.imitation import convergence, integrate, random_starts, vanishing_at
+from labkit.imitation import (
+    RadialBasisField,
+    convergence,
+    integrate,
+    random_starts,
+    vanishing_at,
+)
 
 
 def _linear(x):
@@ -51,3 +57,19 @@ def test_vanishing_at_zeroes_the_target_and_keeps_the_rest():
         vanishing_at(field, target, width=0.0)
     with pytest.raises(ValueError, match=r"target must be a finite vector"):
         vanishing_at(field, [[1.0, 2.0]], width=1.0)
+
+
+def test_a_radial_basis_field_fits_its_data_and_fades_away_from_it():
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, (200, 2))
+    v = np.column_stack([-x[:, 1], x[:, 0]])  # a rotation, smooth: RBFs fit it closely
+    grid = np.stack(np.meshgrid(*(np.linspace(-1, 1, 8),) * 2), -1).reshape(-1, 2)
+    field = RadialBasisField.fit(x, v, grid, width=0.3)
+    assert np.abs(field(x) - v).max() < 0.06  # measured 0.032 (ridge 1e-3); v itself reaches 1.4
+    assert np.abs(field(np.array([[10.0, 10.0]]))).max() < 1e-12  # zero far from every centre
+    features = field.features(grid[:1])
+    assert features.shape == (1, 64) and features[0, 0] == 1.0
+    with pytest.raises(ValueError, match="share their dimension"):
+        RadialBasisField.fit(x, v[:, :1], grid, width=0.3)
+    with pytest.raises(ValueError, match="width must be > 0"):
+        RadialBasisField.fit(x, v, grid, width=0.0)

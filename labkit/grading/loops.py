@@ -94,13 +94,15 @@ def _flat(inputs: tuple) -> np.ndarray:
 class Command:
     """The submission's ``function`` called at each step as ``function(*args, **kwargs)``
     (its :class:`Input` arguments filled in); ``what`` names it in feedback, ``shape`` is
-    the shape of its answer (no ``None``: every step's answer has it)."""
+    the shape of its answer (no ``None``: every step's answer has it); ``finite=False``
+    lets NaN and inf through to the simulator (one that reports them itself)."""
 
     function: Callable
     what: str
     shape: tuple[int, ...]
     args: tuple = ()
     kwargs: dict = field(default_factory=dict)
+    finite: bool = True
 
     def __post_init__(self) -> None:
         if not all(isinstance(n, int) and n >= 0 for n in self.shape):
@@ -111,7 +113,8 @@ class Command:
         from labkit.grading.checks import returned_array
 
         args, kwargs = _arguments(self.args, self.kwargs, inputs)
-        return returned_array(self.function(*args, **kwargs), self.what, self.shape)
+        value = self.function(*args, **kwargs)
+        return returned_array(value, self.what, self.shape, finite=self.finite)
 
 
 class _Stop(BaseException):
@@ -126,15 +129,17 @@ def record(
     kwargs: dict,
     slot: int | str,
     command: tuple,
-    shape: tuple[int, ...],
+    answer: tuple[tuple[int, ...], bool],
 ) -> dict:
     """Run in the worker: ``simulator`` with ``function`` (called with ``command``, the
-    :class:`Command`'s ``(args, kwargs)``) in ``slot``; ``{"inputs": (k, n), "answers": (k,
-    *shape), "stop": [the refused answer] or []}``."""
+    :class:`Command`'s ``(args, kwargs)``) in ``slot``; ``answer`` is the answers' shape and
+    whether they must be finite. Returns ``{"inputs": (k, n), "answers": (k, *shape), "stop":
+    [the refused answer] or []}``."""
     inputs_log: list[np.ndarray] = []
     answers: list[np.ndarray] = []
     stop: list = []
     template_args, template_kwargs = command
+    shape, finite = answer
 
     def controller(*inputs):
         call_args, call_kwargs = _arguments(template_args, template_kwargs, inputs)
@@ -144,7 +149,7 @@ def record(
             answer = None if value is None else np.array(value, dtype=float, copy=True)
         except (TypeError, ValueError, OverflowError):
             answer = None
-        if answer is None or answer.shape != shape or not np.all(np.isfinite(answer)):
+        if answer is None or answer.shape != shape or (finite and not np.all(np.isfinite(answer))):
             stop.append(value)
             raise _Stop
         answers.append(answer)
@@ -192,7 +197,7 @@ class _Replay:
                 "its arguments and leaves the simulation alone"
             )
         value = self.answers[k] if k < len(self.answers) else self.stop[0]
-        return returned_array(value, what, self.command.shape)
+        return returned_array(value, what, self.command.shape, finite=self.command.finite)
 
 
 def closed_loop(simulator: Callable, *args, **kwargs):

@@ -370,7 +370,8 @@ class Session:
         if refused is not None and name not in self.substitutes.get(topic, {}):
             raise SubmissionError(refused)
         template = (tuple(command.args), dict(command.kwargs))
-        message = ("loop", topic, name, simulator, args, kwargs, slot, template, command.shape)
+        answer = (tuple(command.shape), bool(command.finite))
+        message = ("loop", topic, name, simulator, args, kwargs, slot, template, answer)
         reply = self.request(message)
         self._apply_effects(reply, *template)
         recorded = self._answer(reply, name)

@@ -21,7 +21,7 @@ It answers requests (pickled, from the grader) one at a time:
   which the grader answers with ``("return", value)`` or ``("raise", type, message)``.
   An answer to a call also carries its ``effects``: the arrays and robots among the
   arguments that the call changed, so that side effects reach the grader as in-process;
-- ``("loop", topic, name, simulator, args, kwargs, slot, command, shape)`` runs a closed
+- ``("loop", topic, name, simulator, args, kwargs, slot, command, answer)`` runs a closed
   loop with the submission's function as the controller (:func:`labkit.grading.loops.record`)
   and answers as a call does, with what each step asked and answered;
 - ``("seed", n)`` seeds numpy's legacy global generator and ``random`` (sent before each
@@ -455,10 +455,10 @@ class _Worker:
                 target[slot] = self.robot(*target[slot][1:])
             self.call(topic, name, tuple(args), kwargs)
         elif request[0] == "loop":  # a closed loop with a submission's function inside
-            _, topic, name, simulator, args, kwargs, slot, command, shape = request
+            _, topic, name, simulator, args, kwargs, slot, command, answer = request
             self.invoke(
                 lambda: loops.record,
-                (getattr(self.module(topic), name), simulator, args, kwargs, slot, command, shape),
+                (getattr(self.module(topic), name), simulator, args, kwargs, slot, command, answer),
                 {},
                 effects=True,
                 watched=command,

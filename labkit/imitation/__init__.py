@@ -30,6 +30,7 @@ from labkit.imitation.dmp import Dmp
 from labkit.imitation.dynamical_system import (
     Convergence,
     Field,
+    RadialBasisField,
     convergence,
     integrate,
     random_starts,
@@ -54,6 +55,7 @@ __all__ = [
     "Gmm",
     "GmmFit",
     "LasaShape",
+    "RadialBasisField",
     "convergence",
     "dtw_distance",
     "fit_quadratic_lyapunov",

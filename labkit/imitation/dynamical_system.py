@@ -20,7 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Convergence", "Field", "convergence", "integrate", "random_starts", "vanishing_at"]
+__all__ = [
+    "Convergence",
+    "Field",
+    "RadialBasisField",
+    "convergence",
+    "integrate",
+    "random_starts",
+    "vanishing_at",
+]
 
 Field = Callable[[np.ndarray], np.ndarray]
 
@@ -60,6 +68,47 @@ def integrate(field: Field, starts, dt: float, steps: int) -> np.ndarray:
             x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
             out[:, k + 1] = x
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class RadialBasisField:
+    """The field ``f(x) = Σᵢ wᵢ φᵢ(x)``, ``φᵢ(x) = exp(−‖x − cᵢ‖² / 2σ²)``: Gaussian radial
+    basis functions of width σ at the ``centres`` cᵢ (m, d), with ``weights`` wᵢ (m, d).
+
+    :meth:`fit` takes the weights by ridge regression of demonstrated velocities, ``W = (ΦᵀΦ +
+    λI)⁻¹ Φᵀ Ẋ``: a learner smooth near the data and, away from it, as wrong as any regression
+    (it decays to zero far from every centre: a spurious equilibrium wherever the bumps
+    cancel). The graders' stand-in for a learned field that is not an exercise.
+    """
+
+    centres: np.ndarray
+    width: float
+    weights: np.ndarray
+
+    def features(self, x) -> np.ndarray:
+        """φ (n, m) at the positions ``x`` (n, d)."""
+        x = np.asarray(x, dtype=float)
+        d2 = ((x[:, None, :] - self.centres[None]) ** 2).sum(-1)
+        return np.exp(-0.5 * d2 / self.width**2)
+
+    def __call__(self, x) -> np.ndarray:
+        return self.features(x) @ self.weights
+
+    @classmethod
+    def fit(cls, positions, velocities, centres, width: float, ridge: float = 1e-3):
+        """The field whose weights fit ``velocities`` (n, d) at ``positions`` (n, d)."""
+        x, v = _points(positions, "positions"), _points(velocities, "velocities")
+        centres = _points(centres, "centres")
+        if not (np.isfinite(width) and width > 0 and np.isfinite(ridge) and ridge >= 0):
+            raise ValueError(f"width must be > 0 and ridge >= 0, got {width!r} and {ridge!r}")
+        if v.shape != x.shape or centres.shape[1] != x.shape[1]:
+            raise ValueError(
+                f"positions {x.shape}, velocities {v.shape} and centres {centres.shape} must "
+                "share their dimension (and positions and velocities their count)"
+            )
+        phi = cls(centres, float(width), np.zeros_like(centres)).features(x)
+        weights = np.linalg.solve(phi.T @ phi + ridge * np.eye(len(centres)), phi.T @ v)
+        return cls(centres, float(width), weights)
 
 
 @dataclass(frozen=True)

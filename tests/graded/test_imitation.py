@@ -25,6 +25,7 @@ from scipy.stats import multivariate_normal
 
 import labkit
 from labkit.grading.checks import fmt, graded_with, prerequisite, returned_array, untouched
+from labkit.grading.loops import Command, Input, closed_loop
 from labkit.imitation import (
     Dmp,
     Ellipse,
@@ -32,6 +33,7 @@ from labkit.imitation import (
     FourierFeatures,
     Gmm,
     GmmFit,
+    RadialBasisField,
     convergence,
     fit_quadratic_lyapunov,
     integrate,
@@ -672,25 +674,26 @@ def _grader_field(name: str):
     grid = np.stack(
         np.meshgrid(*(np.linspace(a, b, 10) for a, b in zip(low, high, strict=True))), -1
     )
-    centres = grid.reshape(-1, 2)
     width = float((high - low).max() / 9)
-
-    def features(x):
-        d2 = ((x[:, None, :] - centres[None]) ** 2).sum(-1)
-        return np.exp(-0.5 * d2 / width**2)
-
-    phi = features(shape.positions)
-    weights = np.linalg.solve(phi.T @ phi + 1e-3 * np.eye(len(centres)), phi.T @ shape.velocities)
+    learned = RadialBasisField.fit(shape.positions, shape.velocities, grid.reshape(-1, 2), width)
     P = fit_quadratic_lyapunov(shape.positions, shape.velocities, np.zeros(2))
-    return (lambda x: features(x) @ weights), P
+    return learned, P
 
 
 def _check_stable(imitation, name: str, starts: int, seed: int) -> None:
     learned, P = _grader_field(name)
     target = np.zeros(2)
 
-    def field(x):
-        return imitation.lyapunov_correction(x, learned(x), P, target, 100.0, 0.05)
+    def field(starts: int) -> Command:
+        """The stabilised field, run in the loop of a rollout (labkit.grading.loops)."""
+        arguments = (Input(0), Input(0, learned), P, target, 100.0, 0.05)
+        return Command(
+            imitation.lyapunov_correction,
+            "lyapunov_correction",
+            (starts, 2),
+            arguments,
+            finite=False,
+        )
 
     shape = load_lasa(name)
     low, high = shape.bounds(0.2)
@@ -699,7 +702,7 @@ def _check_stable(imitation, name: str, starts: int, seed: int) -> None:
     # about ρ₀ = 100 mm²/s there), so a correct correction reaches 1 mm from every start.
     # Measured: the reference from all 100 starts on Angle, CShape, Sine, Khamesh, Trapezoid,
     # Worm; a correction applied everywhere misses 3–6 % of them on Angle, Khamesh and Worm.
-    result = convergence(field, x0, target, dt=0.05, steps=500, radius=1.0)
+    result = closed_loop(convergence, field(starts), x0, target, dt=0.05, steps=500, radius=1.0)
     failed = np.flatnonzero(~result.converged)
     assert failed.size == 0, (
         f"your stabilised field on {name} (the grader's learned field corrected by your "
@@ -713,7 +716,8 @@ def _check_stable(imitation, name: str, starts: int, seed: int) -> None:
     # 102 (Sine), 80 (Trapezoid); a correction applied everywhere 1064, 841, 1023.
     areas = []
     for demo in shape.every(10).demos:
-        path = integrate(field, demo.x[:1], float(demo.t[1] - demo.t[0]), len(demo.t) - 1)[0]
+        dt = float(demo.t[1] - demo.t[0])
+        path = closed_loop(integrate, field(1), demo.x[:1], dt, len(demo.t) - 1)[0]
         areas.append(swept_error_area(demo.x, path))
     assert np.mean(areas) <= 400.0, (
         f"your stabilised field on {name} converges but departs from the demonstrations: mean "
@@ -793,10 +797,6 @@ def test_modulation_rotated_and_reactive(imitation):
     _check_modulation(imitation, Ellipse((-4.0, 8.0), (5.0, 2.0), angle=0.7, margin=1.0), 2.0, 1)
 
 
-def _linear(x: np.ndarray) -> np.ndarray:
-    return -1.0 * x
-
-
 @pytest.mark.points(3)
 @pytest.mark.time_limit(60)
 def test_modulated_field_avoids_and_converges(imitation):
@@ -805,14 +805,14 @@ def test_modulated_field_avoids_and_converges(imitation):
     with prerequisite("modulate", "test_modulation_scales_normal_and_tangent"):
         _check_modulation(imitation, obstacle, 1.0, 2)
 
-    def field(x):
-        return imitation.modulate(x, _linear(x), obstacle)
-
+    # ẋ = −x modulated, run in the loop of the rollouts (labkit.grading.loops)
+    arguments = (Input(0), Input(0, np.negative), obstacle)
+    field = Command(imitation.modulate, "modulate", (30, 2), arguments, finite=False)
     rng = np.random.default_rng(9)
     x0 = rng.uniform([-50.0, -15.0], [-32.0, 15.0], (30, 2))
     # RK4 steps of 20 ms on ẋ = −x (time constant 1 s); measured with the reference: the
     # closest approach is Γ = 1.0004, and all 30 starts end within 0.1 mm of the target.
-    result = convergence(field, x0, np.zeros(2), dt=0.02, steps=600, radius=0.5)
+    result = closed_loop(convergence, field, x0, np.zeros(2), dt=0.02, steps=600, radius=0.5)
     gamma = np.array([obstacle.gamma(p) for p in result.paths])
     inside = np.argwhere(gamma < 1.0 - 1e-3)
     assert inside.size == 0, (
