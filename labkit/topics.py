@@ -102,6 +102,7 @@ TOPICS: tuple[Topic, ...] = (
             "labkit.trajopt.casadi_numpy",
             "labkit.trajopt.execute",
             "labkit.viz.trajectories",
+            "labkit.viz.planar_optimisation",
             "labkit.viz.optimisers",
         ),
         benchmarks=("benchmarks/trajopt.py",),

@@ -1,6 +1,7 @@
 # labkit: instructor-only
-# (it draws the reference's Cartesian lines and planar solutions from solutions/)
-"""labkit.viz.trajectories: the figures of notebook 03 draw the data they are given."""
+# (it draws the reference's profiles and Cartesian lines from solutions/)
+"""labkit.viz.trajectories: the figures of notebook 03's polynomial trajectories draw the data
+they are given."""
 
 from __future__ import annotations
 
@@ -10,14 +11,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from _figures import lines  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
 
 import labkit  # noqa: E402
-from labkit.trajopt import Disc, PlanarProblem, Polynomial, offset_disc_problem  # noqa: E402
+from labkit.trajopt import Polynomial  # noqa: E402
 from labkit.trajopt.cartesian import manipulability  # noqa: E402
 from labkit.viz import trajectories as tr  # noqa: E402
 from solutions import trajopt as reference  # noqa: E402
@@ -27,13 +27,9 @@ CUBIC = Polynomial(np.array([0.0, 0.0, 3 / 4, -2 / 8]), 2.0)
 QUINTIC = Polynomial(np.array([0.0, 0.0, 0.0, 10 / 8, -15 / 16, 6 / 32]), 2.0)
 
 
-def _lines(ax, style: str = "-"):
-    return [line for line in ax.lines if line.get_linestyle() == style]
-
-
 def _impulses(ax):
     """The dotted vertical lines of the jerk column (x constant)."""
-    return [line for line in _lines(ax, ":") if len(set(line.get_xdata())) == 1]
+    return [line for line in lines(ax, ":") if len(set(line.get_xdata())) == 1]
 
 
 def test_profiles_draw_the_polynomials_with_the_rest_around_them():
@@ -138,7 +134,7 @@ def test_time_scaling_shows_every_joint_against_its_limits():
     assert np.allclose(ratio, np.abs(trajectory.acceleration(t)[:, 3]) / ARM_A[3])
     t, ratio = left.lines[6].get_data()
     assert np.allclose(ratio, np.abs(trajectory.velocity(t)[:, 6]) / ARM_V[6])
-    assert all(line.get_ydata()[0] == 1.0 for line in _lines(left, "--") + _lines(right, "--"))
+    assert all(line.get_ydata()[0] == 1.0 for line in lines(left, "--") + lines(right, "--"))
     # D_j / a_j is largest on joint 2 (0.1 / 7.5; T = 0.28 s, velocities need 0.09 s): it binds
     joint, which, _ = tr.limit_ratios(trajectory, ARM_V, ARM_A).binding
     assert (joint, which) == (1, "acceleration")
@@ -179,142 +175,6 @@ def test_cartesian_line_figure_marks_where_the_line_stopped():
     stop = 100 * np.linalg.norm(line.targets[reached] - line.targets[0])
     for ax in figure.axes:
         assert len(ax.lines[0].get_xdata()) == reached
-        (marker,) = _lines(ax, "--")
+        (marker,) = lines(ax, "--")
         assert np.allclose(marker.get_xdata(), stop)
     assert f"stopped after {reached} of 51 targets" in figure.texts[0].get_text()
-
-
-def _offset(**kwargs) -> PlanarProblem:
-    return offset_disc_problem(**kwargs)
-
-
-def test_planar_figure_draws_discs_guesses_paths_and_ends():
-    problem = PlanarProblem(
-        np.array([-2.0, -0.5]),
-        np.array([2.0, 0.6]),
-        (Disc((-0.6, 0.2), 0.5), Disc((0.7, -0.3), 0.6)),
-        safety=0.2,
-        knots=20,
-    )
-    guesses = {"below": problem.detour_guess(-1), "above": problem.detour_guess(1)}
-    paths = {k: reference.optimise_planar_path(problem, g) for k, g in guesses.items()}
-    ax = tr.plot_planar(problem, paths, guesses, figure=Figure()).axes[0]
-    circles = [p for p in ax.patches if isinstance(p, Circle)]
-    assert sorted(round(c.radius, 6) for c in circles) == [0.5, 0.6, 0.7, 0.8]  # r and r + δ
-    rings = [c for c in circles if not c.get_fill()]
-    assert len(rings) == 2 and all(c.get_linestyle() == "--" for c in rings)
-    dashed, solid = _lines(ax, "--"), _lines(ax, "-")
-    assert [line.get_label() for line in dashed] == ["below: guess", "above: guess"]
-    assert np.allclose(np.column_stack(dashed[1].get_data()), guesses["above"])
-    drawn = {line.get_label().split(":")[0]: line for line in solid}
-    assert np.allclose(np.column_stack(drawn["below"].get_data()), paths["below"])
-    assert drawn["below"].get_color() == dashed[0].get_color()  # a guess and its path share it
-    cost = problem.cost(paths["above"])
-    assert f"cost {cost:.3f}" in drawn["above"].get_label()
-    ends = [line for line in ax.lines if line.get_label() in ("start", "goal")]
-    assert [tuple(np.ravel(line.get_data())) for line in ends] == [(-2.0, -0.5), (2.0, 0.6)]
-    with pytest.raises(ValueError, match=r"\(21, 2\) finite points"):
-        tr.plot_planar(problem, {"short": paths["below"][:-1]}, figure=Figure())
-
-
-def _cut_lines(ax):
-    return [line for line in ax.lines if line.get_color() == "tab:red" and line.get_lw() == 3.0]
-
-
-def test_planar_figure_flags_segments_that_cut_a_disc():
-    coarse = _offset(radius=1.4, safety=0.0, knots=4)
-    points = reference.optimise_planar_path(coarse, coarse.detour_guess(-1))
-    assert not coarse.violations(points)  # the knots keep out, yet the segments cut in
-    ax = tr.plot_planar(coarse, {"coarse": points}, figure=Figure()).axes[0]
-    cuts = _cut_lines(ax)
-    assert len(cuts) == 2 and cuts[0].get_label() == "segment inside a disc"
-    fine = _offset(knots=20)
-    points = reference.optimise_planar_path(fine, fine.detour_guess(-1))
-    ax = tr.plot_planar(fine, {"fine": points}, figure=Figure()).axes[0]
-    assert not _cut_lines(ax)
-
-
-def test_solve_planar_keeps_what_the_solver_could_not_solve():
-    discs = (Disc((-0.6, 0.2), 0.5), Disc((0.7, -0.3), 0.6), Disc((0.2, 1.1), 0.3))
-    # 30 steps of at most 0.17 reach 5.1: the way below (5.04) fits, the way above (5.17) not
-    problem = PlanarProblem(
-        np.array([-2.0, -0.5]), np.array([2.0, 0.6]), discs, safety=0.2, knots=30, max_step=0.17
-    )
-    guesses = {"below": problem.detour_guess(-1), "above": problem.detour_guess(1)}
-    result = tr.solve_planar(reference.optimise_planar_path, problem, guesses)
-    assert list(result.paths) == ["below"] and not problem.violations(result.paths["below"])
-    assert result.failures == {"above": "IPOPT stopped: Infeasible_Problem_Detected"}
-    assert "above: no solution" in str(result) and "below: cost" in str(result)
-
-    def broken(problem, initial):
-        raise ValueError("not a solver failure")
-
-    with pytest.raises(ValueError, match="not a solver failure"):
-        tr.solve_planar(broken, problem, guesses)
-
-
-def test_planar_setting_and_the_explorer_unattended():
-    figure = tr.plot_planar_setting(
-        offset_disc_problem, reference.optimise_planar_path, 0.8, 0.2, 12, -1, figure=Figure()
-    )
-    ax = figure.axes[0]
-    assert ax.get_title() == "1 disc, δ = 0.2, N = 12"
-    assert [line.get_label().split(":")[0] for line in _lines(ax, "--")] == ["right"]
-    (path,) = [line for line in _lines(ax, "-") if line.get_label().startswith("right")]
-    assert len(path.get_xdata()) == 13 and np.all(path.get_ydata() <= 1e-9)  # below the disc
-    before = set(plt.get_fignums())
-    calls = []
-
-    def solve(problem, initial):
-        calls.append((problem.knots, problem.safety, problem.discs[0].radius))
-        return reference.optimise_planar_path(problem, initial)
-
-    try:
-        tr.planar_explorer(offset_disc_problem, solve, knots=(3, 30, 7))
-        assert calls == [(7, 0.1, 1.0)]  # once, with the start values
-        assert len(set(plt.get_fignums()) - before) == 1
-    finally:
-        for number in set(plt.get_fignums()) - before:
-            plt.close(number)
-    with pytest.raises(ValueError, match="minimum <= start <= maximum"):
-        tr.planar_explorer(offset_disc_problem, solve, radius=(0.3, 1.5, 2.0))
-    with pytest.raises(ValueError, match=r"side must be \+1 \(left\) or -1"):
-        tr.planar_explorer(offset_disc_problem, solve, side=0)
-
-
-def test_the_explorer_under_a_live_front_end_redraws_on_its_controls(monkeypatch):
-    widgets = pytest.importorskip("ipywidgets")
-    monkeypatch.setattr(tr, "live_frontend", lambda: True)
-    controls, real = {}, widgets.interact
-
-    def interact(function, **kwargs):
-        controls.update(kwargs)
-        return real(function, **kwargs)
-
-    monkeypatch.setattr(widgets, "interact", interact)
-    before = set(plt.get_fignums())
-    seen = []
-
-    def solve(problem, initial):
-        seen.append((problem.knots, problem.discs[0].radius, int(np.sign(initial[1:-1, 1].mean()))))
-        return reference.optimise_planar_path(problem, initial)
-
-    try:
-        tr.planar_explorer(offset_disc_problem, solve)
-        assert [type(controls[k]).__name__ for k in ("radius", "safety", "knots", "side")] == [
-            "FloatSlider",
-            "FloatSlider",
-            "IntSlider",
-            "ToggleButtons",
-        ]
-        assert (controls["knots"].min, controls["knots"].max, controls["knots"].value) == (
-            3,
-            60,
-            20,
-        )
-        controls["knots"].value = 5
-        controls["side"].value = -1
-        assert seen == [(20, 1.0, 1), (5, 1.0, 1), (5, 1.0, -1)]  # drawn at once, then per change
-    finally:
-        for number in set(plt.get_fignums()) - before:
-            plt.close(number)

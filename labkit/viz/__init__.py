@@ -3,8 +3,9 @@ in :mod:`~labkit.viz._renderers` and cameras in :mod:`~labkit.viz.cameras`), plo
 worlds, trees and paths (:mod:`~labkit.viz.plot`), planner comparisons
 (:mod:`~labkit.viz.compare`), the RRT explorer (:mod:`~labkit.viz.explore`), views of the arm
 (:mod:`~labkit.viz.arm_views`: pose sliders, the gravity-hold video, query pictures), the
-figures of notebook 03 — profiles, time scaling, Cartesian lines, the 2-D optimisation and its
-explorer (:mod:`~labkit.viz.trajectories`) — the Franka optimisers' comparison table and
+figures of notebook 03 — profiles, time scaling and Cartesian lines
+(:mod:`~labkit.viz.trajectories`), the 2-D optimisation and its explorer
+(:mod:`~labkit.viz.planar_optimisation`) — the Franka optimisers' comparison table and
 figures (:mod:`~labkit.viz.optimisers`), and sliders that stay out of unattended runs
 (:mod:`~labkit.viz.widgets`).
 :mod:`~labkit.viz._gl` picks the OpenGL backend before MuJoCo loads."""
