@@ -148,10 +148,10 @@ def test_a_descriptor_that_is_no_socket_is_no_template(monkeypatch):
 
 
 def test_only_a_kept_fork_server_starts_a_template():
-    from labkit.grading import forkserver, runner
+    from labkit.grading import forkserver, pytest_runs
 
-    files = runner._test_files(["warmup"], ROOT)
-    env = runner._environment(None, 1.0)
+    files = pytest_runs.graded_files(["warmup"], ROOT)
+    env = pytest_runs.environment(None, 1.0)
     with forkserver.serving(files, ROOT, env) as server:
         assert server is not None and not server.template  # one grading: fresh workers
     with forkserver.kept(), forkserver.serving(files, ROOT, env) as server:

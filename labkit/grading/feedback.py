@@ -18,6 +18,7 @@ through :func:`truncate`, which applies :func:`~labkit.grading.paths.scrub_paths
 
 from __future__ import annotations
 
+import builtins
 import signal
 import traceback
 from dataclasses import dataclass
@@ -35,6 +36,7 @@ __all__ = [
     "describe",
     "describe_exit",
     "innermost",
+    "student_exception",
     "time_limit_message",
     "truncate",
     "with_line_numbers",
@@ -138,6 +140,45 @@ class StudentException(Exception):
             return truncate(f"your code ran out of memory{limit}{suffix}")
         message = f"{self.remote_type}: {text}" if text else self.remote_type
         return truncate(f"your code raised {message}{suffix}")
+
+
+#: the subclasses of StudentException made for built-in types, by name
+_exception_types: dict[str, type] = {}
+
+
+def student_exception(fields: dict, memory_limit: str) -> Exception:
+    """The exception to raise in the grader for the worker's ``error`` answer ``fields``
+    (type, message, whether the type is built-in, where, whether the grader refused the
+    call): a :class:`StudentException`, of a subclass of the built-in type where it is one,
+    or the ``SubmissionError`` of a refused function. ``memory_limit`` is the worker's, as
+    a :exc:`MemoryError`'s feedback names it."""
+    name = str(fields.get("type") or "Exception")[:100]
+    message = str(fields.get("message") or "")
+    if fields.get("refused") is True:
+        return SubmissionError(message)  # a refused function (Session.refuse), as in process
+    cls = StudentException
+    base = getattr(builtins, name, None) if fields.get("builtin") is True else None
+    if isinstance(base, type) and issubclass(base, Exception) and base is not Exception:
+        cls = _exception_types.get(name)
+        if cls is None:
+            cls = _exception_types[name] = type(
+                name, (StudentException, base), {"__module__": "student"}
+            )
+    try:
+        error = cls(message)
+    except Exception:  # a built-in type with a constructor of its own (UnicodeDecodeError)
+        error = StudentException(message)
+    error.remote_type = name
+    where = fields.get("where")
+    if (
+        isinstance(where, list)
+        and len(where) == 2
+        and isinstance(where[0], str)
+        and type(where[1]) is int
+    ):
+        error.where = (where[0][:200], where[1])
+    error.memory_limit = memory_limit
+    return error
 
 
 def describe_exit(code: int) -> str:

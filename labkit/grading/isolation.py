@@ -43,8 +43,11 @@ The pieces, one module each: :mod:`~labkit.grading.sandbox` (the worker's
 folders, user and process), :mod:`~labkit.grading.template` (workers forked from a
 process that has done their imports), :mod:`~labkit.grading.calls` (pickling one call's
 arguments), :mod:`~labkit.grading.session` (requests, callbacks, effects,
-answers), :mod:`~labkit.grading.proxies` (what the tests hold) and, inside the
-worker, :mod:`labkit.grading.worker`. This module gathers their public names.
+answers), :mod:`~labkit.grading.substitutions` (the grader's functions in the place of the
+submission's), :mod:`~labkit.grading.proxies` (what the tests hold) and, inside the
+worker, :mod:`labkit.grading.worker` with :mod:`~labkit.grading.student_modules` (the
+submission's modules) and :mod:`~labkit.grading.copies` (its copies of the grader's robots,
+and the effects of a call on its arguments). This module gathers their public names.
 """
 
 from labkit.grading.proxies import MissingFunction, ProxyFunction, ProxyModule, RemoteObject

@@ -17,16 +17,16 @@ that a submission that draws from them still gets the same score every run.
 Feedback is written for students (see :mod:`labkit.grading.feedback`). With
 ``--labkit-results PATH`` (or ``fd:N``, an inherited pipe) every graded test is
 streamed as JSON lines (see :mod:`labkit.grading.stream`); a table of points
-and feedback is printed at the end of the run.
+and feedback is printed at the end of the run (:mod:`labkit.grading.grades_table`).
 
 With ``--labkit-isolate`` (implied when ``LABKIT_SUBMISSION`` names a
 submission folder, unless ``LABKIT_ISOLATION=0``) the submission runs in a
 student worker process and ``labkit.exercise()`` returns proxies of it (see
 :mod:`labkit.grading.isolation`): this process never imports student code.
 
-The time limit needs ``SIGALRM`` (Linux, macOS) and the main thread; elsewhere
-only :mod:`labkit.grading.runner`'s watchdog applies. Do not combine it with
-pytest-timeout's ``signal`` method, which uses the same signal.
+The time limit (:mod:`labkit.grading.alarm`) needs ``SIGALRM`` (Linux, macOS) and the
+main thread; elsewhere only :mod:`labkit.grading.runner`'s watchdog applies. Do not combine
+it with pytest-timeout's ``signal`` method, which uses the same signal.
 """
 
 from __future__ import annotations
@@ -34,9 +34,7 @@ from __future__ import annotations
 import gc
 import os
 import random
-import signal
 import sys
-import threading
 import time
 import zlib
 from dataclasses import dataclass, field
@@ -45,14 +43,15 @@ from pathlib import Path
 import pytest
 
 from labkit import submission
+from labkit.grading.alarm import Alarm
 from labkit.grading.feedback import (
-    FixtureTimeLimitExceeded,
     TimeLimitExceeded,
     describe,
     innermost,
     truncate,
     with_line_numbers,
 )
+from labkit.grading.grades_table import GradesTable
 from labkit.grading.process import isolation_enabled
 from labkit.grading.stream import EventWriter
 
@@ -65,8 +64,6 @@ _MARKERS = (
     "visibility(v): Gradescope visibility: visible, hidden, after_due_date, after_published",
     "time_limit(seconds): wall-clock limit of a graded test",
 )
-#: how often the alarm repeats once the limit is up (in case student code swallows it)
-_REPEAT = 0.25
 _INFO = pytest.StashKey["GradedInfo"]()
 _OUTCOME = pytest.StashKey["_Outcome"]()
 
@@ -172,17 +169,9 @@ class _Grading:
         self.scale = scale
         path = config.getoption("labkit_results")
         self.writer = EventWriter(path) if path else None
-        self.rows: dict[str, tuple[GradedInfo, str, str]] = {}
-        self._armed = False
-        self._limit = 0.0
-        self._error: type[TimeLimitExceeded] = TimeLimitExceeded
-        self._previous = None
-        self._can_alarm = (
-            hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
-        )
-        if self._can_alarm:
-            self._previous = signal.signal(signal.SIGALRM, self._on_alarm)
+        self.table = GradesTable()
         self.session = None
+        self.alarm = Alarm(lambda: self.session is not None and self.session.locating)
         if _wants_isolation(config) and not config.getoption("collectonly"):
             self._isolate(config)
 
@@ -252,29 +241,11 @@ class _Grading:
             )
 
     # ---------------------------------------------------------- time limit
-    def _on_alarm(self, signum, frame) -> None:
-        if self.session is not None and self.session.locating:
-            return  # the session is reading where the worker was: the limit is already raised
-        if self._armed:
-            raise self._error(self._limit)
-
     def _arm(self, item: pytest.Item, phase: str) -> None:
         outcome = item.stash.get(_OUTCOME, None)
-        if outcome is None or not self._can_alarm:
+        if outcome is None or not self.alarm.available:
             return
-        # fixtures get to clean up even after the limit
-        remaining = max(outcome.deadline - time.monotonic(), 1.0 if phase == "teardown" else 0.0)
-        self._limit = graded_info(item).time_limit
-        self._error = TimeLimitExceeded if phase == "call" else FixtureTimeLimitExceeded
-        if remaining <= 0:
-            raise self._error(self._limit)
-        self._armed = True
-        signal.setitimer(signal.ITIMER_REAL, remaining, _REPEAT)
-
-    def _disarm(self) -> None:
-        self._armed = False
-        if self._can_alarm:
-            signal.setitimer(signal.ITIMER_REAL, 0)
+        self.alarm.arm(outcome.deadline, graded_info(item).time_limit, phase)
 
     @pytest.hookimpl(wrapper=True)
     def pytest_runtest_protocol(self, item: pytest.Item, nextitem):
@@ -293,7 +264,7 @@ class _Grading:
         try:
             return (yield)
         finally:
-            self._disarm()
+            self.alarm.disarm()
             outcome = item.stash[_OUTCOME]
             if self.session is not None:
                 printed = self.session.printed_since(mark)
@@ -322,7 +293,7 @@ class _Grading:
         try:
             return (yield)
         finally:
-            self._disarm()
+            self.alarm.disarm()
 
     @pytest.hookimpl(wrapper=True)
     def pytest_runtest_call(self, item: pytest.Item):
@@ -330,7 +301,7 @@ class _Grading:
         try:
             return (yield)
         finally:
-            self._disarm()
+            self.alarm.disarm()
 
     @pytest.hookimpl(wrapper=True)
     def pytest_runtest_teardown(self, item: pytest.Item, nextitem):
@@ -338,7 +309,7 @@ class _Grading:
         try:
             return (yield)
         finally:
-            self._disarm()
+            self.alarm.disarm()
 
     # ------------------------------------------------------------ feedback
     @pytest.hookimpl(wrapper=True)
@@ -402,41 +373,17 @@ class _Grading:
             setattr(module, where.called, refused)
 
     def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
-        properties = dict(report.user_properties).get("labkit")
-        if properties is None:
-            return
-        info = GradedInfo("", properties["points"], properties["visibility"], 0.0)
-        _, status, feedback = self.rows.get(report.nodeid, (info, "passed", ""))
-        if report.failed and status != "failed":
-            status, feedback = "failed", properties["feedback"] or "failed"
-        elif report.skipped and status == "passed":
-            status, feedback = "failed", "skipped"
-        self.rows[report.nodeid] = (info, status, feedback)
+        self.table.record(report)
 
     def pytest_terminal_summary(self, terminalreporter) -> None:
-        if not self.rows:
-            return
-        width = max(len(nodeid.rpartition("::")[2]) for nodeid in self.rows)
-        write = terminalreporter.write_line
-        terminalreporter.section("labkit grades")
-        write(f"{'test':<{width}}  points  max  feedback")
-        score = total = 0.0
-        for nodeid, (info, status, feedback) in self.rows.items():
-            got = info.points if status == "passed" else 0.0
-            score, total = score + got, total + info.points
-            line = (feedback or "ok").splitlines()[0] if feedback or status == "passed" else ""
-            write(
-                f"{nodeid.rpartition('::')[2]:<{width}}  {got:>6g}  {info.points:>3g}  {truncate(line, 100)}"
-            )
-        write(f"{'total':<{width}}  {score:>6g}  {total:>3g}")
+        self.table.write(terminalreporter)
 
     def pytest_unconfigure(self, config: pytest.Config) -> None:
-        self._disarm()
+        self.alarm.disarm()
         if self.session is not None:
             self.session.close()
             submission._resolver = None
-        if self._can_alarm and self._previous is not None:
-            signal.signal(signal.SIGALRM, self._previous)
+        self.alarm.close()
         if self.writer is not None:
             self.writer.close()
 

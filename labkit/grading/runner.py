@@ -22,14 +22,13 @@ for collected tests count, and points always come from the collection.
 The subprocess runs at the repository root with plugin autoloading off (no
 xdist, no cache), output unbuffered into a pipe of which only the tail is
 kept, and in a session of its own so that everything it started is killed
-when it ends.
+when it ends (:mod:`labkit.grading.pytest_runs` starts each one).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-import sys
 import threading
 import time
 from collections.abc import Callable, Collection, Sequence
@@ -37,11 +36,20 @@ from pathlib import Path
 
 from labkit.grading.archive import nothing_to_grade
 from labkit.grading.feedback import describe_exit, time_limit_message, truncate
-from labkit.grading.forkserver import ForkServer, keeping, serving
-from labkit.grading.process import Child, isolation_enabled
+from labkit.grading.forkserver import ForkServer, keeping
+from labkit.grading.process import isolation_enabled
+from labkit.grading.pytest_runs import (
+    LOG_TAIL,
+    command_line,
+    environment,
+    fork_server,
+    graded_files,
+    graded_topics,
+    start,
+    submission_topics,
+)
 from labkit.grading.report import CollectedTest, GradeReport, GradingError, TestResult
 from labkit.grading.stream import event_channel
-from labkit.grading.template import ENV_VAR as TEMPLATE_FD
 from labkit.submission import ENV_VAR, ROOT
 
 __all__ = [
@@ -63,92 +71,7 @@ WATCHDOG_GRACE = 3.0
 IDLE_LIMIT = 120.0
 #: how long a run may linger after its last result (a thread left running) before it is killed
 EXIT_GRACE = 10.0
-_LOG_TAIL = 20_000
 _POLL = 0.02
-
-
-# ------------------------------------------------------------------ topics
-def graded_topics(root: Path = ROOT) -> list[str]:
-    """Topics with graded tests (``tests/graded/test_<topic>.py``)."""
-    return sorted(
-        p.stem.removeprefix("test_") for p in (root / "tests" / "graded").glob("test_*.py")
-    )
-
-
-def submission_topics(folder: str | os.PathLike, root: Path = ROOT) -> list[str]:
-    """The graded topics for which ``folder`` holds a ``<topic>.py``."""
-    return [t for t in graded_topics(root) if (Path(folder) / f"{t}.py").is_file()]
-
-
-def _test_files(topics: Sequence[str], root: Path) -> list[Path]:
-    valid = graded_topics(root)
-    unknown = [t for t in topics if t not in valid]
-    if unknown:
-        raise ValueError(
-            f"no graded tests for {', '.join(unknown)}; graded topics: {', '.join(valid) or 'none'}"
-        )
-    return [root / "tests" / "graded" / f"test_{t}.py" for t in topics]
-
-
-# --------------------------------------------------------------- processes
-def _environment(submission: str | None, scale: float) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST_", "COV_"))}
-    env.update(
-        PYTEST_DISABLE_PLUGIN_AUTOLOAD="1",
-        PYTHONDONTWRITEBYTECODE="1",
-        PYTHONHASHSEED="0",
-        PYTHONUNBUFFERED="1",
-        LABKIT_TIME_SCALE=repr(scale),
-    )
-    # One thread for the solvers and BLAS, as in the student worker: graded runs go side by side
-    # (two processes, each with its worker), and on cito's tests OpenMP's spinning threads
-    # doubled the CPU time (18.5 s for 11.6 s of wall time) without a gain in wall time.
-    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        env.setdefault(name, "1")
-    env.pop(ENV_VAR, None)
-    env.pop(TEMPLATE_FD, None)  # a descriptor of this process's, not the run's
-    if submission is not None:
-        env[ENV_VAR] = submission
-    return env
-
-
-def _pytest_command(root: Path, stream: Path | str, scale: float, args: Sequence[str]) -> list[str]:
-    return [
-        sys.executable,
-        "-m",
-        "pytest",
-        f"--rootdir={root}",
-        "-p",
-        "labkit.grading.plugin",
-        "-o",
-        "addopts=",
-        "--strict-markers",
-        "-q",
-        "-s",
-        "--tb=short",
-        "-W",
-        "ignore::DeprecationWarning",
-        f"--labkit-results={stream}",
-        f"--labkit-time-scale={scale!r}",
-        *args,
-    ]
-
-
-def _process(
-    command: list[str],
-    root: Path,
-    env: dict[str, str],
-    pass_fds: Sequence[int] = (),
-    server: ForkServer | None = None,
-) -> Child:
-    """A pytest subprocess whose output is drained into a bounded tail (forked from
-    ``server`` where it accepts the run)."""
-    return Child(command, cwd=root, env=env, tail=_LOG_TAIL, pass_fds=pass_fds, server=server)
-
-
-def _serving(topics: Sequence[str], root: Path, scale: float):
-    """The fork server for runs on the test files of ``topics`` (None: fresh processes)."""
-    return serving(_test_files(topics, root), root, _environment(None, scale))
 
 
 # -------------------------------------------------------------- collection
@@ -165,7 +88,7 @@ def collect(
     unchanged; forked from ``server``, or from a kept one: a server started for one collection
     alone would only add its fork, and its warm-up compiled numba's passes in a fresh clone)."""
     root = Path(root).resolve()
-    files = _test_files(topics, root)
+    files = graded_files(topics, root)
     key = (
         str(root),
         time_scale,
@@ -174,17 +97,15 @@ def collect(
     if key in _collected:
         return list(_collected[key])
     stream = event_channel()
-    command = _pytest_command(
-        root, stream.argument, time_scale, ["--collect-only", *map(str, files)]
-    )
+    command = command_line(root, stream.argument, time_scale, ["--collect-only", *map(str, files)])
     with contextlib.ExitStack() as stack:
         if server is None and keeping():
-            server = stack.enter_context(_serving(topics, root, time_scale))
+            server = stack.enter_context(fork_server(topics, root, time_scale))
         try:
-            process = _process(
+            process = start(
                 command,
                 root,
-                _environment(None, time_scale),
+                environment(None, time_scale),
                 pass_fds=[stream.write_fd] if stream.write_fd is not None else [],
                 server=server,
             )
@@ -330,11 +251,11 @@ def _run(
         remaining = [t.nodeid for t in tests if t.nodeid not in results]
         # The results travel through a pipe that only the grader process holds.
         stream = event_channel()
-        command = _pytest_command(root, stream.argument, scale, [*options, *remaining])
+        command = command_line(root, stream.argument, scale, [*options, *remaining])
         try:
-            env = _environment(submission, scale)
+            env = environment(submission, scale)
             env["LABKIT_ISOLATION"] = "1" if isolate else "0"
-            process = _process(
+            process = start(
                 command,
                 root,
                 env,
@@ -359,7 +280,7 @@ def _run(
             for nodeid in remaining:
                 if nodeid not in results:
                     attempt.record(TestResult(by_id[nodeid], False, feedback, 0.0))
-    return results, "\n".join(logs)[-_LOG_TAIL:]
+    return results, "\n".join(logs)[-LOG_TAIL:]
 
 
 def _groups(tests: list[CollectedTest], count: int) -> list[list[CollectedTest]]:
@@ -442,7 +363,7 @@ def grade(
         if not topics:
             found = [p.name for p in Path(value).iterdir() if p.is_file()]
             raise ValueError(nothing_to_grade(f"{Path(value).name}/", graded_topics(root), found))
-    with _serving(list(topics), root, time_scale) as server:
+    with fork_server(list(topics), root, time_scale) as server:
         tests = collect(list(topics), root, time_scale, server)
         selected = [t for t in tests if visibility is None or t.visibility in visibility]
         if select is not None:
@@ -477,7 +398,7 @@ def grade(
     if errors:
         raise errors[0]
     results = {k: v for found, _ in outcomes for k, v in found.items()}
-    log = "\n".join(text for _, text in outcomes if text)[-_LOG_TAIL:]
+    log = "\n".join(text for _, text in outcomes if text)[-LOG_TAIL:]
     return GradeReport(
         submission=value,
         results=[results[t.nodeid] for t in selected],

@@ -3,13 +3,14 @@
 :class:`Session` starts the worker (:mod:`labkit.grading.sandbox`), sends it
 requests (:class:`~labkit.grading.calls.Call`), serves its callbacks, applies the
 side effects it reports to the grader's own arguments, and turns its answers
-into values, student exceptions or clear errors.
+into values, student exceptions (:func:`~labkit.grading.feedback.student_exception`) or
+clear errors. What the grader puts in the place of the submission's functions, and tells
+the worker before each request, is kept by :mod:`labkit.grading.substitutions`.
 """
 
 from __future__ import annotations
 
 import atexit
-import builtins
 import os
 import pickle
 import re
@@ -21,9 +22,10 @@ import numpy as np
 from labkit.grading import template as templates
 from labkit.grading import wire
 from labkit.grading.calls import Call, robot_token
-from labkit.grading.feedback import StudentException, TimeLimitExceeded, Where, describe_exit
+from labkit.grading.feedback import TimeLimitExceeded, Where, describe_exit, student_exception
 from labkit.grading.proxies import ProxyFunction, ProxyModule, RemoteObject
 from labkit.grading.sandbox import DEFAULT_MEMORY_LIMIT, Staging, WorkerProcess, release_core
+from labkit.grading.substitutions import Substitutions
 from labkit.robots import _pickle as _robot_pickle
 from labkit.submission import ROOT, GraderInterrupt, SubmissionError, topics
 
@@ -36,39 +38,6 @@ _FRAME = re.compile(r'^\s*File "(?P<path>[^"]+)", line (?P<line>\d+) in (?P<name
 
 class WorkerDied(SubmissionError):
     """The worker process ended while it ran the submission's code."""
-
-
-_exception_types: dict[str, type] = {}
-
-
-def _student_exception(fields: dict, memory_limit: str) -> Exception:
-    name = str(fields.get("type") or "Exception")[:100]
-    message = str(fields.get("message") or "")
-    if fields.get("refused") is True:
-        return SubmissionError(message)  # a refused function (Session.refuse), as in process
-    cls = StudentException
-    base = getattr(builtins, name, None) if fields.get("builtin") is True else None
-    if isinstance(base, type) and issubclass(base, Exception) and base is not Exception:
-        cls = _exception_types.get(name)
-        if cls is None:
-            cls = _exception_types[name] = type(
-                name, (StudentException, base), {"__module__": "student"}
-            )
-    try:
-        error = cls(message)
-    except Exception:  # a built-in type with a constructor of its own (UnicodeDecodeError)
-        error = StudentException(message)
-    error.remote_type = name
-    where = fields.get("where")
-    if (
-        isinstance(where, list)
-        and len(where) == 2
-        and isinstance(where[0], str)
-        and type(where[1]) is int
-    ):
-        error.where = (where[0][:200], where[1])
-    error.memory_limit = memory_limit
-    return error
 
 
 class Session:
@@ -91,15 +60,10 @@ class Session:
         #: the running test's seed, sent to the worker before its next request
         self._seed: int | None = None
         self._seed_sent = False
-        #: per topic, the grader's versions of exercise functions the submission's own calls
-        #: reach instead of its own (:meth:`substitute`), and what the worker has of them
-        self.substitutes: dict[str, dict[str, Callable]] = {}
+        #: the grader's versions of exercise functions, and the functions refused
+        self.substitutions = Substitutions()
         #: while the worker's stack is read after a time limit (the alarm does not repeat then)
         self.locating = False
-        #: per topic, functions that reached a time limit and are not run again (:meth:`refuse`)
-        self.refused: dict[str, dict[str, str]] = {}
-        self._substitutes_sent: dict[str, dict[str, Callable]] = {}
-        self._substitutes_generation = 0
         atexit.register(self.close)
 
     def seed(self, value: int) -> None:
@@ -107,21 +71,20 @@ class Session:
         (and again for a worker started later in the same test)."""
         self._seed, self._seed_sent = int(value), False
 
+    @property
+    def substitutes(self) -> dict[str, dict[str, Callable]]:
+        """Per topic, the grader's versions of exercise functions (:meth:`substitute`)."""
+        return self.substitutions.substitutes
+
     def substitute(self, topic: str, functions: dict[str, Callable]) -> None:
-        """From the next request on, the submission's module ``topic`` calls the grader's
-        ``functions`` (name → function, run in the grader as callbacks) instead of its own;
-        an empty dict gives it its own back. A worker started later gets them too."""
-        if functions:
-            self.substitutes[topic] = dict(functions)
-        else:
-            self.substitutes.pop(topic, None)
+        """The grader's ``functions`` for the submission's own in ``topic`` from the next
+        request on (:meth:`Substitutions.substitute`; an empty dict gives its own back)."""
+        self.substitutions.substitute(topic, functions)
 
     def refuse(self, topic: str, name: str, message: str) -> None:
-        """From now on the submission's ``name`` of ``topic`` raises ``SubmissionError(message)``
-        at once (it did not finish before): a call from the grader never reaches the worker,
-        and in the worker (this one and the next) a call from the submission's other functions
-        raises there. A substitution of :meth:`substitute` takes precedence."""
-        self.refused.setdefault(topic, {})[name] = message
+        """``name`` of ``topic`` raises ``SubmissionError(message)`` at once from now on
+        (:meth:`Substitutions.refuse`)."""
+        self.substitutions.refuse(topic, name, message)
 
     def where(self, worker: WorkerProcess) -> Where | None:
         """Where ``worker``'s code is now (its stack, asked for; None when it cannot say or is
@@ -138,26 +101,6 @@ class Session:
             return None
         (inner_path, line, inner), (outer_path, _, outer) = frames[0], frames[-1]  # newest first
         return Where(Path(outer_path).stem, outer, inner, self.display(Path(inner_path).stem), line)
-
-    def _substitute_messages(self, worker: WorkerProcess, call: Call) -> list[bytes]:
-        """The requests that bring the worker's substitutions up to date (see
-        :meth:`substitute`); all of them again when its callback numbers were given anew."""
-        if self._substitutes_generation != worker.callback_generation:
-            self._substitutes_sent = {}
-        messages = []
-        for topic in sorted(
-            set(self.substitutes) | set(self.refused) | set(self._substitutes_sent)
-        ):
-            functions = self.substitutes.get(topic, {})
-            refused = {n: m for n, m in self.refused.get(topic, {}).items() if n not in functions}
-            wanted = {**functions, **refused}
-            sent = self._substitutes_sent.get(topic, {})
-            if wanted.keys() == sent.keys() and all(wanted[n] is sent[n] for n in wanted):
-                continue
-            messages.append(call.dumps(("substitute", topic, functions, refused)))
-            self._substitutes_sent[topic] = wanted
-        self._substitutes_generation = worker.callback_generation
-        return messages
 
     @property
     def memory_text(self) -> str:
@@ -186,7 +129,7 @@ class Session:
                 self.staging = Staging.create(self.root, self.folder)
             self.worker = WorkerProcess(self.staging, self._displays(), self.memory)
         self._seed_sent = False
-        self._substitutes_sent = {}
+        self.substitutions.new_worker()
         for proxy in self.proxies.values():
             proxy._loaded = False
 
@@ -244,13 +187,13 @@ class Session:
         call = Call(worker)
         try:
             generation = worker.callback_generation
-            substitutions = self._substitute_messages(worker, call)
+            substitutions = self.substitutions.messages(worker, call)
             if message[0] == "call":
                 payload = call.dumps_call(*message[1:])
             else:
                 payload = call.dumps(message)
             if worker.callback_generation != generation:  # the numbers were given anew
-                substitutions = self._substitute_messages(worker, call)
+                substitutions = self.substitutions.messages(worker, call)
         except (pickle.PicklingError, TypeError, AttributeError) as error:
             worker.robots.clear()  # what was marked as sent was not sent
             worker.once.clear()
@@ -351,9 +294,7 @@ class Session:
         proxy._install(header["functions"], values if isinstance(values, dict) else {})
 
     def call(self, topic: str, name: str, args: tuple, kwargs: dict):
-        refused = self.refused.get(topic, {}).get(name)
-        if refused is not None and name not in self.substitutes.get(topic, {}):
-            raise SubmissionError(refused)
+        self.substitutions.check(topic, name)
         reply = self.request(("call", topic, name, args, kwargs))
         self._apply_effects(reply, args, kwargs)
         return self._answer(reply, name)
@@ -366,9 +307,7 @@ class Session:
         if function._problem is not None:
             raise SubmissionError(function._problem)
         topic, name = function._topic, function.__name__
-        refused = self.refused.get(topic, {}).get(name)
-        if refused is not None and name not in self.substitutes.get(topic, {}):
-            raise SubmissionError(refused)
+        self.substitutions.check(topic, name)
         template = (tuple(command.args), dict(command.kwargs))
         answer = (tuple(command.shape), bool(command.finite))
         message = ("loop", topic, name, simulator, args, kwargs, slot, template, answer)
@@ -459,7 +398,7 @@ class Session:
                 header.get("value"), blobs, objects=lambda tree: self._handle(worker, tree)
             )
         if kind == "error":
-            raise _student_exception(header, self.memory_text)
+            raise student_exception(header, self.memory_text)
         if kind == "internal":
             raise RuntimeError(
                 f"the student worker could not take the call ({header.get('type')}: "

@@ -28,7 +28,8 @@ It answers requests (pickled, from the grader) one at a time:
   test, no answer), so that code using them gets the same numbers every run;
 - ``("substitute", topic, {name: function})`` puts the grader's functions (called back) in
   the place of the submission's own in its module (no answer; see
-  :func:`labkit.grading.checks.graded_with`).
+  :func:`labkit.grading.checks.graded_with`). The submission's modules (loaded, described,
+  substituted) are kept by :mod:`labkit.grading.student_modules`.
 
 On ``SIGUSR1`` the worker writes its Python stack to :data:`STACK_FILE` in its working
 directory (:mod:`faulthandler`, which works in the middle of a C call too): the grader asks
@@ -37,13 +38,13 @@ for it when a time limit is reached, to say where the code was.
 Robots (any class with ``_compact_pickle``: the arm, the quadruped) arrive as a
 cache token plus their state; the worker keeps one copy per token. Send-once objects (a
 class with ``_send_once``) arrive by value with their token the first time, then as the
-token alone.
+token alone. These copies, and what a call did to its arguments, are kept by
+:mod:`labkit.grading.copies`.
 """
 
 from __future__ import annotations
 
 import builtins
-import inspect
 import io
 import os
 import pickle
@@ -54,6 +55,8 @@ from pathlib import Path
 from typing import Any
 
 from labkit.grading import loops
+from labkit.grading.copies import Copies
+from labkit.grading.student_modules import StudentModules
 from labkit.grading.wire import (
     EncodeError,
     FrameReader,
@@ -144,14 +147,14 @@ class _Unpickler(pickle.Unpickler):
         if kind == "callback":
             return _Callback(self.worker, pid[1])
         if kind == "robot":
-            return self.worker.robot(*pid[1:])
+            return self.worker.copies.robot(*pid[1:])
         if kind == "object":
             return self.worker.objects[pid[1]]
         if kind == "once":
             _, token, value = pid
             if value is None:
-                return self.worker.once[token]
-            self.worker.once[token] = value
+                return self.worker.copies.once[token]
+            self.worker.copies.once[token] = value
             return value
         raise pickle.UnpicklingError(f"unknown persistent id {kind!r}")
 
@@ -160,19 +163,11 @@ class _Worker:
     def __init__(self, config: dict):
         self.requests, self.replies = config["fds"]
         self.reader = FrameReader(self.requests)
-        self.folder = Path(config["submission"])
-        self.displays: dict[str, str] = config["displays"]
-        self.modules: dict[str, types.ModuleType] = {}
-        self.robots: dict[int, Any] = {}
-        self.states: dict[int, dict] = {}
-        #: the token of each robot copy, by the copy's id
-        self.tokens: dict[int, int] = {}
-        #: send-once objects of the grader's, by token
-        self.once: dict[int, Any] = {}
+        self.modules = StudentModules(Path(config["submission"]), config["displays"])
+        #: the copies of the grader's robots and send-once objects
+        self.copies = Copies()
         #: objects of the submission the grader holds handles to, by number
         self.objects: list[Any] = []
-        #: per topic, the submission's own functions that the grader's versions replace now
-        self.originals: dict[str, dict[str, Any]] = {}
 
     # ----------------------------------------------------------- messages
     def send(self, kind: str, **fields) -> None:
@@ -209,106 +204,20 @@ class _Worker:
             "methods": methods[:200],
         }
 
-    # ------------------------------------------------------------- robots
-    def robot(self, token: int, build, saved: dict, added: dict):
-        import numpy as np
-
-        from labkit.robots import _pickle as _robot_pickle
-
-        if saved is not None and isinstance(saved["vector"], bytes):
-            saved = {**saved, "vector": np.frombuffer(saved["vector"], dtype=float).copy()}
-        if build is not None:
-            cls, recipe, model = build
-            robot = self.robots[token] = _robot_pickle.rebuild(cls, recipe, model, saved, added)
-            self.tokens[id(robot)] = token
-            self.states[token] = saved
-            return robot
-        robot = self.robots[token]
-        target = saved if saved is not None else self.states[token]
-        # the copy is reset to the grader's state unless it still holds it (saves mj_forward)
-        if not _robot_pickle.same_state(_robot_pickle.state(robot), target):
-            _robot_pickle.apply_state(robot, target)
-        self.states[token] = target
-        if added is not None:
-            vars(robot).update(added)
-        return robot
-
-    # ------------------------------------------------------------ modules
-    def module(self, topic: str) -> types.ModuleType:
-        from labkit import submission
-
-        if topic in self.modules:
-            return self.modules[topic]
-        display = self.displays.get(topic, f"{topic}.py")
-        path = self.folder / f"{topic}.py"
-        if not path.is_file():
-            raise submission.SubmissionError(f"the submission has no {display}")
-        module = submission._load(f"_labkit_student_{topic}", path.resolve(), topic, display)
-        self.modules[topic] = module
-        return module
-
-    def describe_module(self, module: types.ModuleType) -> tuple[dict, dict]:
-        functions, values = {}, {}
-        names = getattr(module, "__all__", None)
-        if not isinstance(names, list | tuple):
-            names = [n for n in vars(module) if not n.startswith("_")]
-        for name in [n for n in names if isinstance(n, str)]:
-            value = getattr(module, name, None)
-            if isinstance(value, types.ModuleType):
-                continue
-            if callable(value):
-                functions[name] = _parameters(value)
-                continue
-            try:
-                blobs: list[bytes] = []
-                encode_value(value, blobs)
-            except EncodeError:
-                continue
-            values[name] = value
-        return functions, values
-
-    def substitute(self, topic: str, functions: dict, refused: dict | None = None) -> None:
-        """Put the grader's ``functions`` (callbacks) in the place of the submission's own in
-        its module's globals, after restoring what an earlier substitution replaced: the
-        submission's other functions then call the grader's versions. Each name of
-        ``refused`` (name → message) becomes a function that raises a ``SubmissionError``
-        with the message (a function that did not finish before is not run again)."""
-        functions = {**{n: _refuser(m) for n, m in (refused or {}).items()}, **functions}
-        from labkit.submission import SubmissionError
-
-        try:
-            module = self.module(topic)
-        except SubmissionError:
-            return  # the next request for the topic says why it does not load
-        names = vars(module)
-        saved = self.originals.setdefault(topic, {})
-        for name, value in saved.items():
-            if value is _ABSENT:
-                names.pop(name, None)
-            else:
-                names[name] = value
-        saved.clear()
-        for name, function in functions.items():
-            saved[name] = names.get(name, _ABSENT)
-            names[name] = function
-
     # --------------------------------------------------------- requests
     def load(self, topic: str) -> None:
         from labkit.submission import SubmissionError
 
         try:
-            module = self.module(topic)
+            self.modules.module(topic)
         except SubmissionError as error:
             self.send("load_error", message=_text(error))
             return
-        functions, values = self.describe_module(module)
-        for name, original in self.originals.get(topic, {}).items():  # the submission's own
-            if name in functions and callable(original):
-                functions[name] = _parameters(original)
+        functions, values = self.modules.describe(topic)
         self.send_value("loaded", values, functions=functions)
 
     def call(self, topic: str, name: str, args: tuple, kwargs: dict) -> None:
-        self.invoke(lambda: getattr(self.module(topic), name), args, kwargs, effects=True)
+        self.invoke(lambda: getattr(self.modules.module(topic), name), args, kwargs, effects=True)
 
     def invoke(
         self, target, args: tuple, kwargs: dict, effects: bool = False, watched=None
@@ -321,7 +230,7 @@ class _Worker:
         grader's copies end up as they would in-process.
         """
         args_seen, kwargs_seen = watched if watched is not None else (args, kwargs)
-        before = self.snapshot(args_seen, kwargs_seen) if effects else None
+        before = self.copies.snapshot(args_seen, kwargs_seen) if effects else None
         try:
             value = target()(*args, **kwargs)
         except BaseException as error:  # noqa: BLE001 - every student error is reported
@@ -337,56 +246,10 @@ class _Worker:
         blobs: list[bytes] = []
         if value:
             fields["value"] = encode_value(value[0], blobs, hook=self.handle_of)
-        changed = self.effects(before, args, kwargs) if before is not None else []
+        changed = self.copies.effects(before, args, kwargs) if before is not None else []
         if changed:
             fields["effects"] = encode_value(changed, blobs)
         write_message(self.replies, {"kind": kind, **fields}, blobs)
-
-    def snapshot(self, args: tuple, kwargs: dict) -> dict:
-        """What the call may change, by slot: the bytes of each numeric array argument, and
-        the state of each robot argument (a robot of the grader's holds the state it was sent)."""
-        import numpy as np
-
-        from labkit.robots import _pickle as _robot_pickle
-
-        saved = {}
-        for slot, value in _slots(args, kwargs):
-            if type(value) is np.ndarray and value.dtype.kind in "biufc":
-                saved[slot] = (value.shape, value.dtype, value.tobytes())
-            elif _robot_pickle.is_robot(value):
-                token = self.tokens.get(id(value))
-                if self.robots.get(token) is not value:
-                    token = None  # not a copy of the grader's robot
-                known = self.states.get(token) if token is not None else None
-                saved[slot] = (token, known or _robot_pickle.state(value))
-        return saved
-
-    def effects(self, before: dict, args: tuple, kwargs: dict) -> list:
-        """``[[slot, "array", new contents] | [slot, "robot", vector, time, timestep], ...]``
-        for the arguments the call changed (a slot is a position or a keyword); a robot of the
-        grader's that changed keeps its new state as the one the grader holds (the grader
-        applies the same), so that the next call does not reset it."""
-        import numpy as np
-
-        from labkit.robots import _pickle as _robot_pickle
-
-        changed = []
-        for slot, value in _slots(args, kwargs):
-            old = before.get(slot)
-            if old is None:
-                continue
-            if type(value) is np.ndarray:
-                shape, dtype, data = old
-                if value.shape == shape and value.dtype == dtype and value.tobytes() != data:
-                    changed.append([slot, "array", value])
-            elif _robot_pickle.is_robot(value):
-                token, state = old
-                now = _robot_pickle.state(value)
-                if not _robot_pickle.same_state(now, state):
-                    changed.append([slot, "robot", now["vector"], now["time"], now["timestep"]])
-                    if token is not None:
-                        self.states[token] = now
-        return changed
 
     def error_fields(self, error: BaseException) -> dict:
         from labkit.grading.feedback import with_line_numbers
@@ -452,13 +315,21 @@ class _Worker:
             args, kwargs = list(unpack_arrays(args)), unpack_arrays(kwargs)
             for slot in robots:
                 target = args if isinstance(slot, int) else kwargs
-                target[slot] = self.robot(*target[slot][1:])
+                target[slot] = self.copies.robot(*target[slot][1:])
             self.call(topic, name, tuple(args), kwargs)
         elif request[0] == "loop":  # a closed loop with a submission's function inside
             _, topic, name, simulator, args, kwargs, slot, command, answer = request
             self.invoke(
                 lambda: loops.record,
-                (getattr(self.module(topic), name), simulator, args, kwargs, slot, command, answer),
+                (
+                    getattr(self.modules.module(topic), name),
+                    simulator,
+                    args,
+                    kwargs,
+                    slot,
+                    command,
+                    answer,
+                ),
                 {},
                 effects=True,
                 watched=command,
@@ -486,48 +357,11 @@ class _Worker:
             np.random.seed(request[1])  # noqa: NPY002 - the legacy generator is what is seeded
             random.seed(request[1])
         elif request[0] == "substitute":  # the grader's versions of exercise functions (no answer)
-            self.substitute(*request[1:])
+            self.modules.substitute(*request[1:])
         elif request[0] == "forget":  # robots and send-once objects the grader no longer has
-            for token in request[1]:
-                robot = self.robots.pop(token, None)
-                self.tokens.pop(id(robot), None)
-                self.states.pop(token, None)
-                self.once.pop(token, None)
+            self.copies.forget(request[1])
         elif request[0] == "exit":
             sys.exit(0)
-
-
-#: a name the submission's module did not define before a substitution
-_ABSENT = object()
-
-
-def _refuser(message: str):
-    """A stand-in that raises ``SubmissionError(message)``, marked as the grader's refusal."""
-    from labkit.submission import SubmissionError
-
-    def refused(*args, **kwargs):
-        error = SubmissionError(message)
-        error._labkit_refused = True
-        raise error
-
-    return refused
-
-
-def _slots(args: tuple, kwargs: dict):
-    yield from enumerate(args)
-    yield from kwargs.items()
-
-
-def _parameters(function) -> list[list] | None:
-    """``[[name, kind, has_default], ...]`` of ``function``, or None if it has no signature."""
-    try:
-        signature = inspect.signature(function)
-    except (TypeError, ValueError):
-        return None
-    return [
-        [p.name, p.kind.name, p.default is not inspect.Parameter.empty]
-        for p in signature.parameters.values()
-    ]
 
 
 class _GraderModules:
@@ -563,7 +397,7 @@ def main(config: dict) -> None:
 
     sys.meta_path.insert(0, _GraderModules())  # from here on, the submission's imports
     worker = _Worker(config)
-    submission._resolver = worker.module  # labkit.exercise() inside the submission
+    submission._resolver = worker.modules.module  # labkit.exercise() inside the submission
     # numpy and labkit live as long as the worker: the collector need not walk them on every
     # collection (a closed loop makes thousands of calls; see labkit.grading.plugin)
     import gc
