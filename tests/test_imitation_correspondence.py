@@ -79,7 +79,7 @@ def test_correspondence_refuses_bad_input(arm):
         closest_motion(arm, np.full((2, 3), 0.4), posture_reference=np.zeros(6))
     with pytest.raises(ValueError, match="Weights.direction"):
         Weights(direction=-1.0)
-    with pytest.raises(ValueError, match="position must be 3"):
+    with pytest.raises(ValueError, match=r"^position must have shape \(3,\), got shape \(2,\)$"):
         reach_pose(arm, [2.0, 0.0], np.eye(3))
 
 

@@ -78,7 +78,10 @@ def test_scaled_plane_draws_bigger_around_the_same_origin():
         (dict(u=(0.0, -2.0, 0.0)), "unit vector"),
         (dict(v=(0.0, -0.6, 0.8)), "orthogonal"),
         (dict(scale=-1e-3), "scale"),
-        (dict(origin=(0.5, 0.0)), "origin must be 3"),
+        (
+            dict(origin=(0.5, 0.0)),
+            r"^DrawingPlane.origin must have shape \(3,\), got shape \(2,\)$",
+        ),
     ],
 )
 def test_bad_planes_are_refused(kwargs, message):

@@ -59,11 +59,13 @@ def test_errors_name_what_was_expected(data):
         FeaturePolicy(f, np.zeros((14, 2)))
     with pytest.raises(TypeError, match="FourierFeatures"):
         FeaturePolicy("features", np.zeros((15, 2)))
-    with pytest.raises(ValueError, match=r"observations must have shape \(n, 4\)"):
+    with pytest.raises(
+        ValueError, match=r"^observations must have shape \(\.\.\., 4\), got shape \(3, 5\)$"
+    ):
         f(np.zeros((3, 5)))
     with pytest.raises(ValueError, match="bandwidth must be a positive number"):
         FourierFeatures.fit(x, bandwidth=0.0)
-    with pytest.raises(ValueError, match="count must be a positive integer"):
+    with pytest.raises(ValueError, match=r"^count must be a whole number >= 1, got 0$"):
         FourierFeatures.fit(x, count=0)
     with pytest.raises(ValueError, match="finite"):
         FourierFeatures.fit(np.full((3, 2), np.nan))

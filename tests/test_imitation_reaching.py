@@ -167,7 +167,9 @@ def test_errors_name_what_was_expected(task):
         ReachingTask(scene="kitchen")
     with pytest.raises(TypeError, match="labkit.Sphere"):
         ReachingTask(ball=Box(pos=(0.5, 0, 0.4), size=(0.1, 0.1, 0.1)))
-    with pytest.raises(ValueError, match="horizon must be ≥ 1"):
+    with pytest.raises(
+        ValueError, match=r"^ReachingTask.horizon \(steps\) must be a whole number >= 1, got 0$"
+    ):
         ReachingTask(horizon=0)
     with pytest.raises(ValueError, match="dt must be a positive number"):
         ReachingTask(dt=-0.05)
@@ -188,7 +190,7 @@ def test_errors_name_what_was_expected(task):
         rollout(task, task.expert_policy, q0, goal, expert_noise=-1.0)
     with pytest.raises(TypeError, match="numpy Generator"):
         task.sample(0)
-    with pytest.raises(ValueError, match="episodes must be ≥ 1"):
+    with pytest.raises(ValueError, match=r"^episodes must be a whole number >= 1, got 0$"):
         evaluate(task, task.expert_policy, 0, np.random.default_rng(0))
     with pytest.raises(ValueError, match=r"observation must have shape \(13,\)"):
         task.expert_policy(np.zeros(7))

@@ -268,9 +268,13 @@ def test_bad_inputs_give_clear_errors(robot, torque_robot):
         torque_robot.stand_controller(kp=-1.0)
     with pytest.raises(ValueError, match="12 numbers"):
         torque_robot.stand_controller(kd=np.ones(3))
-    with pytest.raises(ValueError, match="non-negative integer"):
+    with pytest.raises(
+        ValueError, match=r"^n \(physics steps\) must be a whole number >= 0, got 1\.5$"
+    ):
         robot.step(1.5)
-    with pytest.raises(ValueError, match="non-negative integer"):
+    with pytest.raises(
+        ValueError, match=r"^n \(physics steps\) must be a whole number >= 0, got -1$"
+    ):
         robot.step(-1)
     with pytest.raises(ValueError, match="controller output"):
         robot.step(1, controller=lambda: np.zeros(3))

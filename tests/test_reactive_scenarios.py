@@ -59,7 +59,9 @@ def test_scenario_torque_mode_and_moving_obstacle():
 
 
 def test_scenario_checks_its_inputs():
-    with pytest.raises(ValueError, match="goal must be 3 finite numbers"):
+    with pytest.raises(
+        ValueError, match=r"^Scenario.goal must have shape \(3,\), got shape \(2,\)$"
+    ):
         reactive.Scenario((0.1, 0.2))
     with pytest.raises(ValueError, match="valid scenes: empty, table"):
         reactive.Scenario((0.5, 0.0, 0.4), scene="kitchen")
@@ -67,7 +69,7 @@ def test_scenario_checks_its_inputs():
         reactive.Scenario((0.5, 0.0, 0.4), actuation="force")
     with pytest.raises(ValueError, match="seconds must be a positive number"):
         reactive.Scenario((0.5, 0.0, 0.4), seconds=0)
-    with pytest.raises(ValueError, match="q0 must be 7 finite numbers"):
+    with pytest.raises(ValueError, match=r"^Scenario.q0 must have shape \(7,\), got shape \(6,\)$"):
         reactive.Scenario((0.5, 0.0, 0.4), q0=np.zeros(6))
     with pytest.raises(ValueError, match="controller must be a function"):
         reactive.run_scenario(reactive.Scenario((0.5, 0.0, 0.4)), None)
@@ -104,7 +106,7 @@ def test_simulate_point_undamped_keeps_its_energy_and_wrong_sign_grows():
     assert np.linalg.norm(pumped[-1] - GOAL_2D) > np.linalg.norm(pumped[0] - GOAL_2D)
     with pytest.raises(ValueError, match="valid modes: velocity, force"):
         reactive.simulate_point(_field, [1.0, 5.0], mode="torque")
-    with pytest.raises(ValueError, match="start must be 2 finite numbers"):
+    with pytest.raises(ValueError, match=r"^start must have shape \(2,\), got shape \(3,\)$"):
         reactive.simulate_point(_field, [1.0, 5.0, 0.0])
 
 
@@ -124,7 +126,7 @@ def test_simulate_unicycle_rolls_without_sliding_to_the_goal():
         _field, lambda A, F: F, pf.unicycle_constraint, [1.0, 5.0, -np.pi / 2], steps=5
     )
     assert bad.residuals.max() > 0.1
-    with pytest.raises(ValueError, match="steps must be a positive whole number"):
+    with pytest.raises(ValueError, match=r"^steps must be a whole number >= 1, got 0$"):
         reactive.simulate_unicycle(
             _field, pf.project_onto_constraints, pf.unicycle_constraint, [0, 0, 0], steps=0
         )

@@ -162,7 +162,9 @@ def test_obstacle_cost_rejects_bad_input(clutter, line):
         ObstacleCost("table_clutter")
     with pytest.raises(ValueError, match="epsilon must be a positive number"):
         ObstacleCost(problem, epsilon=0, symbolic=cost.symbolic)
-    with pytest.raises(ValueError, match="resolution must be >= 1"):
+    with pytest.raises(
+        ValueError, match=r"^resolution \(points per interval\) must be a whole number >= 1, got 0$"
+    ):
         ObstacleCost(problem, resolution=0, symbolic=cost.symbolic)
     with pytest.raises(ValueError, match="self_pairs"):
         ObstacleCost(problem, self_pairs=True, symbolic=cost.symbolic)

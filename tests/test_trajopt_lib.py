@@ -102,7 +102,7 @@ def test_manipulability_falls_at_a_stretched_elbow():
 def test_line_targets_and_the_line_result_check_themselves():
     targets = line_targets([0, 0, 0], [1, 2, 3], 4)
     assert targets.shape == (5, 3) and np.allclose(targets[2], [0.5, 1.0, 1.5])
-    with pytest.raises(ValueError, match="steps must be an integer >= 1"):
+    with pytest.raises(ValueError, match=r"^steps must be a whole number >= 1, got 0$"):
         line_targets([0, 0, 0], [1, 1, 1], 0)
     with pytest.raises(ValueError, match="complete=True but 1 of 5"):
         CartesianLine(targets, np.zeros((1, 7)), True)
@@ -149,7 +149,7 @@ def test_planar_problems_reject_bad_input():
         PlanarProblem(np.array([0.5, 0.0]), np.array([2.0, 0.0]))
     with pytest.raises(ValueError, match="radius must be positive"):
         Disc((0, 0), -1.0)
-    with pytest.raises(ValueError, match="knots must be an integer >= 2"):
+    with pytest.raises(ValueError, match=r"^knots must be a whole number >= 2, got 1$"):
         _problem(knots=1)
     with pytest.raises(ValueError, match="side must be"):
         _problem().detour_guess(0)

@@ -265,7 +265,9 @@ def test_bad_problems_and_arguments_raise_value_errors(arm, goal, slow, valid):
         GoalRegion([0.5, 0, 0.4], [0.02] * 3, axis=[0, 0, -1])
     with pytest.raises(ValueError, match="non-zero"):
         GoalRegion([0.5, 0, 0.4], [0.02] * 3, axis=[0, 0, 0], angle=0.1)
-    with pytest.raises(ValueError, match="centre must be 3 finite"):
+    with pytest.raises(
+        ValueError, match=r"^GoalRegion.centre must have shape \(3,\), got shape \(2,\)$"
+    ):
         GoalRegion([0.5, 0], [0.02] * 3)
     with pytest.raises(ValueError, match=r"start must have shape \(7,\)"):
         TrajectoryProblem(arm, START[:6], goal, SLOW)
@@ -275,7 +277,10 @@ def test_bad_problems_and_arguments_raise_value_errors(arm, goal, slow, valid):
         TrajectoryProblem(arm, [0, 0.094, 0, -2.286, 0, 2.266, 0.785], goal, SLOW)  # IK: z 0.2
     with pytest.raises(ValueError, match="duration must be a positive"):
         TrajectoryProblem(arm, START, goal, -1.0)
-    with pytest.raises(ValueError, match="knots must be >= 2"):
+    with pytest.raises(
+        ValueError,
+        match=r"^knots \(intervals of the trajectory\) must be a whole number >= 2, got 1$",
+    ):
         TrajectoryProblem(arm, START, goal, SLOW, knots=1)
     with pytest.raises(ValueError, match="torque_limits must be positive"):
         TrajectoryProblem(arm, START, goal, SLOW, torque_limits=[87, 87, 87, 87, 12, 12, 0])

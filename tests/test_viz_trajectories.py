@@ -87,7 +87,9 @@ def test_profiles_do_not_hold_an_end_that_moves():
     figure = tr.plot_profiles({"moving start": moving}, figure=Figure())
     t = figure.axes[0].lines[0].get_xdata()
     assert t[0] == 0.0 and t[-1] == pytest.approx(1.1)  # held after the end only
-    with pytest.raises(ValueError, match="joint must be an index 0 … 0"):
+    with pytest.raises(
+        ValueError, match=r"^joint \(an index\) must be a whole number in \[0, 0\], got 1$"
+    ):
         tr.plot_profiles({"x": moving}, joint=1, figure=Figure())
     with pytest.raises(ValueError, match="at least one"):
         tr.plot_profiles({}, figure=Figure())

@@ -46,7 +46,9 @@ def test_worlds_and_problems_pickle_and_answer_the_same(name):
 
 
 def test_shapes_check_their_input():
-    with pytest.raises(ValueError, match=r"Circle.center must be 2 finite numbers \(x, y\)"):
+    with pytest.raises(
+        ValueError, match=r"^Circle.center \(x, y\) must have shape \(2,\), got shape \(3,\)$"
+    ):
         Circle((0, 0, 0), 1.0)
     with pytest.raises(ValueError, match="Rect needs upper > lower"):
         Rect((1, 1), (0, 2))
@@ -97,5 +99,7 @@ def test_two_link_arm_checks_its_input():
         TwoLinkArm((1.0, -0.5))
     with pytest.raises(ValueError, match=r"shape \(2,\) or \(N, 2\)"):
         TwoLinkArm().joints([0.1, 0.2, 0.3])
-    with pytest.raises(ValueError, match="at least 2"):
+    with pytest.raises(
+        ValueError, match=r"^cells \(per axis\) must be a whole number >= 2, got 1$"
+    ):
         TwoLinkArm().configuration_space(make_world("empty"), cells=1)

@@ -23,6 +23,7 @@ import numpy as np
 
 from labkit.cito.model import SrbModel
 from labkit.cito.terrain import Terrain
+from labkit.validation import whole
 
 __all__ = ["BODY_CLEARANCE", "Task", "navigate", "standing_height", "step_up", "walk"]
 
@@ -58,8 +59,7 @@ class Task:
     weights: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if int(self.knots) != self.knots or self.knots < 2:
-            raise ValueError(f"knots must be an integer ≥ 2, got {self.knots!r}")
+        knots = whole(self.knots, "knots", 2)
         if not self.dt > 0:
             raise ValueError(f"dt must be positive (s), got {self.dt!r}")
         initial = np.array(self.initial, dtype=float)
@@ -90,7 +90,7 @@ class Task:
         ):
             value.flags.writeable = False
             object.__setattr__(self, name, value)
-        object.__setattr__(self, "knots", int(self.knots))
+        object.__setattr__(self, "knots", knots)
         object.__setattr__(self, "dt", float(self.dt))
 
     @property

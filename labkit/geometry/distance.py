@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from labkit.validation import as_array
+
 __all__ = [
     "sphere_sphere",
     "sphere_box",
@@ -45,18 +47,12 @@ __all__ = [
 ]
 
 
-def _array(value, name: str, last: int | None = None) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if last is not None and array.shape[-1:] != (last,):
-        raise ValueError(f"{name} must have shape (..., {last}), got shape {array.shape}")
-    return array
-
-
 def point_box_sdf(points, half) -> np.ndarray:
     """Signed distance (...) of ``points`` (..., 3), in box coordinates, to the box of
     half-sizes ``half`` (..., 3) centred at the origin: ``‖max(q, 0)‖ + min(max q, 0)``
     with ``q = |p| − half``."""
-    q = np.abs(_array(points, "points", 3)) - _array(half, "half", 3)
+    points = as_array(points, "points", (..., 3), finite=False)
+    q = np.abs(points) - as_array(half, "half", (..., 3), finite=False)
     outside = np.sqrt(np.square(np.maximum(q, 0.0)).sum(axis=-1))
     return outside + np.minimum(q.max(axis=-1), 0.0)
 
@@ -68,16 +64,19 @@ def sphere_rounded_box(centres, radii, box_pos, box_rot, half, rounding) -> np.n
     (..., 3, 3), half-sizes ``half`` (..., 3), grown by ``rounding`` (...): the
     distance is ``φ_box(Rᵀ (c − x)) − rounding − radius``.
     """
-    centres = _array(centres, "centres", 3)
+    centres = as_array(centres, "centres", (..., 3), finite=False)
     local = np.einsum(
-        "...ji,...j->...i", _array(box_rot, "box_rot"), centres - _array(box_pos, "box_pos", 3)
+        "...ji,...j->...i",
+        as_array(box_rot, "box_rot", (..., 3, 3), finite=False),
+        centres - as_array(box_pos, "box_pos", (..., 3), finite=False),
     )
     return point_box_sdf(local, half) - np.asarray(rounding, dtype=float) - np.asarray(radii)
 
 
 def sphere_sphere(centres1, radii1, centres2, radii2) -> np.ndarray:
     """``‖c₁ − c₂‖ − r₁ − r₂``: the signed distance between two spheres."""
-    delta = _array(centres1, "centres1", 3) - _array(centres2, "centres2", 3)
+    centres1 = as_array(centres1, "centres1", (..., 3), finite=False)
+    delta = centres1 - as_array(centres2, "centres2", (..., 3), finite=False)
     return np.sqrt(np.square(delta).sum(axis=-1)) - np.asarray(radii1) - np.asarray(radii2)
 
 
@@ -91,8 +90,9 @@ def sphere_capsule(centres, radii, start, end, capsule_radius) -> np.ndarray:
     """Signed distance between spheres and capsules (segment ``start``–``end``, radius
     ``capsule_radius``): ``dist(c, segment) − ρ − r``, with the closest segment
     point at ``t = clip((c − a)·(b − a) / ‖b − a‖², 0, 1)``."""
-    centres = _array(centres, "centres", 3)
-    start, end = _array(start, "start", 3), _array(end, "end", 3)
+    centres = as_array(centres, "centres", (..., 3), finite=False)
+    start = as_array(start, "start", (..., 3), finite=False)
+    end = as_array(end, "end", (..., 3), finite=False)
     axis = end - start
     length2 = np.square(axis).sum(axis=-1)
     along = ((centres - start) * axis).sum(axis=-1)
@@ -112,9 +112,10 @@ def sphere_plane(centres, radii, point, normal) -> np.ndarray:
     """Signed distance between spheres and the half-space behind a plane through ``point``
     with unit outward ``normal`` (MuJoCo's plane: the solid is ``z ≤ 0`` in its frame):
     ``(c − p)·n − r``."""
-    centres = _array(centres, "centres", 3)
-    offset = centres - _array(point, "point", 3)
-    return (offset * _array(normal, "normal", 3)).sum(axis=-1) - np.asarray(radii)
+    centres = as_array(centres, "centres", (..., 3), finite=False)
+    offset = centres - as_array(point, "point", (..., 3), finite=False)
+    normal = as_array(normal, "normal", (..., 3), finite=False)
+    return (offset * normal).sum(axis=-1) - np.asarray(radii)
 
 
 def segment_distance(start1, end1, start2, end2) -> np.ndarray:

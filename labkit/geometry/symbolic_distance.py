@@ -12,6 +12,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from labkit.validation import as_array
+
 __all__ = ["box_sdf", "sphere_box", "sphere_plane", "sphere_rounded_box", "sphere_sphere"]
 
 
@@ -39,13 +41,6 @@ def _column(values, n: int, name: str) -> ca.DM:
     return ca.DM(values)
 
 
-def _vector3(value, name: str) -> np.ndarray:
-    value = np.asarray(value, dtype=float)
-    if value.shape != (3,) or not np.isfinite(value).all():
-        raise ValueError(f"{name} must be 3 finite numbers, got shape {value.shape}")
-    return value
-
-
 def _safe_norm(squared):
     """``√squared`` with a zero derivative where ``squared`` is 0 (instead of 0/0)."""
     positive = squared > 0
@@ -58,7 +53,7 @@ def box_sdf(local, half):
     ``‖max(u, 0)‖`` outside and ``max_k u_k`` inside, ``u = |local| − half`` (the module
     docstring says how its kinks are treated)."""
     local = _rows(local, "local")
-    half = _vector3(half, "half")
+    half = as_array(half, "half", (3,))
     u = ca.fabs(local) - ca.repmat(ca.DM(half).T, local.shape[0], 1)
     inner = ca.fmax(ca.fmax(u[:, 0], u[:, 1]), u[:, 2])
     squared = ca.sum2(ca.fmax(u, 0.0) ** 2)
@@ -78,7 +73,7 @@ def sphere_rounded_box(centres, radii, box_pos, box_rot, half, rounding):
     box_rot = np.asarray(box_rot, dtype=float)
     if box_rot.shape != (3, 3) or not np.isfinite(box_rot).all():
         raise ValueError(f"box_rot must be a finite (3, 3) rotation, got shape {box_rot.shape}")
-    offset = centres - ca.repmat(ca.DM(_vector3(box_pos, "box_pos")).T, n, 1)
+    offset = centres - ca.repmat(ca.DM(as_array(box_pos, "box_pos", (3,))).T, n, 1)
     # rows of the local coordinates: (c − x)ᵀ R; mtimes skips R's exact zeros
     local = offset if np.array_equal(box_rot, np.eye(3)) else offset @ ca.DM(box_rot)
     return box_sdf(local, half) - float(rounding) - _column(radii, n, "radii")
@@ -109,8 +104,8 @@ def sphere_plane(centres, radii, point, normal):
     behind the plane through ``point`` with unit outward ``normal`` (linear in ``c``)."""
     centres = _rows(centres, "centres")
     n = centres.shape[0]
-    normal = _vector3(normal, "normal")
+    normal = as_array(normal, "normal", (3,))
     if abs(np.linalg.norm(normal) - 1.0) > 1e-9:
         raise ValueError(f"normal must be a unit vector, got norm {np.linalg.norm(normal)!r}")
-    offset = centres - ca.repmat(ca.DM(_vector3(point, "point")).T, n, 1)
+    offset = centres - ca.repmat(ca.DM(as_array(point, "point", (3,))).T, n, 1)
     return offset @ ca.DM(normal) - _column(radii, n, "radii")

@@ -24,26 +24,9 @@ from scipy.optimize import least_squares
 
 from labkit.imitation.what_to_imitate import direction_error
 from labkit.robots.arm import FrankaArm
-from labkit.validation import frozen, instance
+from labkit.validation import as_array, frozen, instance, whole
 
 __all__ = ["Correspondence", "HumanArm", "Weights", "closest_motion", "reach_pose"]
-
-
-# ------------------------------------------- inputs (labkit.imitation.drawing's too)
-def _vector(value, length: int, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.shape != (length,) or not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be {length} finite numbers, got {value!r}")
-    return array
-
-
-def _points(value, width: int, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.ndim == 0 or array.shape[-1] != width or not np.all(np.isfinite(array)):
-        raise ValueError(
-            f"{name} must be finite numbers of shape (..., {width}), got shape {array.shape}"
-        )
-    return array
 
 
 # ----------------------------------------------------------------- rotation
@@ -221,8 +204,7 @@ def _checked(hand_targets, weights, rotation, max_nfev) -> tuple[np.ndarray, np.
             raise ValueError(f"rotation must be a (3, 3) rotation matrix, got {rotation!r}")
     if weights.orientation > 0 and rotation is None:
         raise ValueError("weights.orientation > 0 needs a target rotation (rotation=...)")
-    if not (isinstance(max_nfev, int) and max_nfev >= 1):
-        raise ValueError(f"max_nfev must be a positive integer, got {max_nfev!r}")
+    whole(max_nfev, "max_nfev")
     return targets, rotation
 
 
@@ -360,7 +342,7 @@ def reach_pose(
     short; the first random start that reached it was 0.013 rad from joint 5's limit, and
     drawing from there strayed 13 mm from the ideal path (measured).
     """
-    position = _vector(position, 3, "position")
+    position = as_array(position, "position", (3,))
     rotation = np.asarray(rotation, dtype=float)
     start = arm.check_q(arm.home if q0 is None else q0, "q0")
     miss, q = _pose_from(arm, position, rotation, start)
@@ -404,8 +386,8 @@ class HumanArm:
     ndof = 4
 
     def __post_init__(self):
-        shoulder = _vector(self.shoulder, 3, "HumanArm.shoulder")
-        links = _vector(self.links, 3, "HumanArm.links")
+        shoulder = as_array(self.shoulder, "HumanArm.shoulder", (3,))
+        links = as_array(self.links, "HumanArm.links", (3,))
         if not np.all(links > 0):
             raise ValueError(f"HumanArm.links must be 3 positive lengths (m), got {self.links!r}")
         object.__setattr__(self, "shoulder", frozen(shoulder))
@@ -419,7 +401,7 @@ class HumanArm:
     def joint_positions(self, angles) -> np.ndarray:
         """(..., 4, 3) the shoulder, elbow, wrist and hand positions (m) at ``angles``
         (..., 4) (rad: yaw, shoulder, elbow, wrist)."""
-        angles = _points(angles, 4, "angles")
+        angles = as_array(angles, "angles", (..., 4))
         yaw = angles[..., 0]
         pitch = np.cumsum(angles[..., 1:], axis=-1)  # Φ_1..3
         directions = np.stack(

@@ -25,12 +25,12 @@ from labkit.imitation.reaching import (
     OBSERVATION_SIZE,
     Policy,
     ReachingTask,
-    _count,
     evaluate,
     expert_dataset,
     rollout,
 )
 from labkit.returns import register_return_type
+from labkit.validation import whole
 
 __all__ = [
     "CompoundingError",
@@ -135,7 +135,7 @@ def compounding_error(
     if not isinstance(task, ReachingTask):
         raise TypeError(f"task must be a ReachingTask, got {type(task).__name__}")
     own, expert = [], []
-    for _ in range(_count(episodes, "episodes")):
+    for _ in range(whole(episodes, "episodes")):
         q0, goal = task.sample(rng)
         mine = rollout(task, policy, q0, goal)
         theirs = rollout(task, task.expert_policy, q0, goal)

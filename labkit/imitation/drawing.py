@@ -34,16 +34,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from labkit.imitation.correspondence import (
-    _points,
-    _rotation_angle,
-    _vector,
-    reach_pose,
-)
+from labkit.imitation.correspondence import _rotation_angle, reach_pose
 from labkit.imitation.dynamical_system import integrate
 from labkit.reactive.loop import ACCELERATION_LIMITS, simulate
 from labkit.robots.arm import FrankaArm
-from labkit.validation import frozen, instance, positive
+from labkit.validation import as_array, frozen, instance, positive, whole
 
 __all__ = [
     "DrawingPlane",
@@ -83,9 +78,9 @@ class DrawingPlane:
     scale: float = 1e-3
 
     def __post_init__(self):
-        origin = _vector(self.origin, 3, "DrawingPlane.origin")
-        u = _vector(self.u, 3, "DrawingPlane.u")
-        v = _vector(self.v, 3, "DrawingPlane.v")
+        origin = as_array(self.origin, "DrawingPlane.origin", (3,))
+        u = as_array(self.u, "DrawingPlane.u", (3,))
+        v = as_array(self.v, "DrawingPlane.v", (3,))
         for name, axis in (("u", u), ("v", v)):
             if abs(np.linalg.norm(axis) - 1.0) > 1e-9:
                 raise ValueError(
@@ -131,24 +126,24 @@ class DrawingPlane:
     def to_world(self, xy) -> np.ndarray:
         """(..., 3) hand positions (m) ``o + s (x u + y v)`` of plane coordinates ``xy``
         (..., 2) (data units, mm)."""
-        xy = _points(xy, 2, "xy")
+        xy = as_array(xy, "xy", (..., 2))
         return self.origin + self.scale * (xy[..., :1] * self.u + xy[..., 1:] * self.v)
 
     def to_plane(self, p) -> np.ndarray:
         """(..., 2) plane coordinates (mm) of points ``p`` (..., 3) (m), projected on the
         plane along its normal."""
-        p = _points(p, 3, "p")
+        p = as_array(p, "p", (..., 3))
         return (p - self.origin) @ np.stack([self.u, self.v], axis=1) / self.scale
 
     def off_plane(self, p) -> np.ndarray:
         """(...,) signed distances (m) of points ``p`` (..., 3) from the plane, positive on
         the pen's side."""
-        p = _points(p, 3, "p")
+        p = as_array(p, "p", (..., 3))
         return (p - self.origin) @ self.normal
 
     def velocity_to_world(self, vxy) -> np.ndarray:
         """(..., 3) hand velocities (m/s) of plane velocities ``vxy`` (..., 2) (mm/s)."""
-        vxy = _points(vxy, 2, "vxy")
+        vxy = as_array(vxy, "vxy", (..., 2))
         return self.scale * (vxy[..., :1] * self.u + vxy[..., 1:] * self.v)
 
 
@@ -267,7 +262,7 @@ def _checked(arm, field, plane, start_xy, dt, steps) -> tuple[FrankaArm, np.ndar
         raise TypeError(f"plane must be a DrawingPlane, got {type(plane).__name__}")
     if not callable(field):
         raise TypeError(f"field must be callable (n, 2) mm -> (n, 2) mm/s, got {field!r}")
-    start = _vector(start_xy, 2, "start_xy")
+    start = as_array(start_xy, "start_xy", (2,))
     dt = positive(dt, "dt", "seconds")
     physics = float(arm.model.opt.timestep)
     substeps = round(dt / physics)
@@ -275,8 +270,7 @@ def _checked(arm, field, plane, start_xy, dt, steps) -> tuple[FrankaArm, np.ndar
         raise ValueError(
             f"dt must be a whole number of the model's time steps ({physics:g} s), got {dt!r}"
         )
-    if not (isinstance(steps, int | np.integer) and steps >= 1):
-        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    whole(steps, "steps")
     return arm, start, dt, substeps
 
 
@@ -399,10 +393,9 @@ def drive_hand(
 def perturbed_starts(start_xy, radius: float, count: int, phase: float = 0.0) -> np.ndarray:
     """(count, 2) starts evenly spaced on a circle of ``radius`` (mm) around ``start_xy`` (a
     demonstration's start), the first at angle ``phase`` (rad)."""
-    start = _vector(start_xy, 2, "start_xy")
+    start = as_array(start_xy, "start_xy", (2,))
     radius = positive(radius, "radius", "mm")
-    if not (isinstance(count, int | np.integer) and count >= 1):
-        raise ValueError(f"count must be a positive integer, got {count!r}")
+    count = whole(count, "count")
     angles = phase + 2 * np.pi * np.arange(count) / count
     return start + radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
 

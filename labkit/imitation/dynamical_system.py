@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labkit.validation import as_array, whole
+
 __all__ = [
     "Convergence",
     "Field",
@@ -33,11 +35,10 @@ __all__ = [
 Field = Callable[[np.ndarray], np.ndarray]
 
 
-def _points(value, name: str) -> np.ndarray:
-    array = np.atleast_2d(np.asarray(value, dtype=float))
-    if array.ndim != 2 or not np.isfinite(array).all():
-        raise ValueError(f"{name} must be a finite (n, d) array, got shape {np.shape(value)}")
-    return array
+def _rows(value, name: str) -> np.ndarray:
+    """``value`` as a float array (n, d); one position (d,) is taken as (1, d)."""
+    array = np.atleast_2d(as_array(value, name, (..., None)))
+    return as_array(array, name, (None, None), finite=False)
 
 
 def _evaluate(field: Field, x: np.ndarray) -> np.ndarray:
@@ -52,11 +53,10 @@ def _evaluate(field: Field, x: np.ndarray) -> np.ndarray:
 def integrate(field: Field, starts, dt: float, steps: int) -> np.ndarray:
     """Rollouts of ``ẋ = f(x)`` from each start (n, d): positions (n, steps + 1, d), RK4 steps of
     ``dt`` s. A rollout whose field turned non-finite keeps NaN from there on."""
-    x = _points(starts, "starts")
+    x = _rows(starts, "starts")
     if not dt > 0 or not np.isfinite(dt):
         raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
-    if not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    steps = whole(steps, "steps")
     out = np.empty((len(x), steps + 1, x.shape[1]))
     out[:, 0] = x
     with np.errstate(all="ignore"):
@@ -97,8 +97,8 @@ class RadialBasisField:
     @classmethod
     def fit(cls, positions, velocities, centres, width: float, ridge: float = 1e-3):
         """The field whose weights fit ``velocities`` (n, d) at ``positions`` (n, d)."""
-        x, v = _points(positions, "positions"), _points(velocities, "velocities")
-        centres = _points(centres, "centres")
+        x, v = _rows(positions, "positions"), _rows(velocities, "velocities")
+        centres = _rows(centres, "centres")
         if not (np.isfinite(width) and width > 0 and np.isfinite(ridge) and ridge >= 0):
             raise ValueError(f"width must be > 0 and ridge >= 0, got {width!r} and {ridge!r}")
         if v.shape != x.shape or centres.shape[1] != x.shape[1]:
@@ -155,7 +155,7 @@ def convergence(
 ) -> Convergence:
     """Follow ``field`` from every start for ``steps`` steps of ``dt``; a rollout converged when
     it ended within ``radius`` of ``target``."""
-    x = _points(starts, "starts")
+    x = _rows(starts, "starts")
     target = np.asarray(target, dtype=float)
     if target.shape != (x.shape[1],):
         raise ValueError(f"target must have shape ({x.shape[1]},), got shape {target.shape}")

@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 from scipy.io import loadmat
 
+from labkit.validation import whole
+
 __all__ = ["SHAPES", "Demonstration", "LasaShape", "load_lasa"]
 
 # The 30 shapes as the dataset names its files (26 single-pattern shapes, then the 4 with
@@ -79,8 +81,7 @@ class Demonstration:
 
     def every(self, stride: int) -> Demonstration:
         """Every ``stride``-th sample, the last one kept (a shorter demonstration to learn from)."""
-        if not isinstance(stride, int) or stride < 1:
-            raise ValueError(f"stride must be a positive integer, got {stride!r}")
+        stride = whole(stride, "stride")
         index = np.unique(np.r_[np.arange(0, len(self.t), stride), len(self.t) - 1])
         return Demonstration(self.t[index], self.x[index], self.v[index], self.a[index])
 

@@ -25,6 +25,8 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
+from labkit.validation import whole
+
 __all__ = ["dtw_distance", "resample", "swept_error_area", "velocity_rmse"]
 
 
@@ -42,8 +44,7 @@ def resample(path, samples: int) -> np.ndarray:
     """``path`` (T, d) linearly interpolated at ``samples`` evenly spaced indices (first and last
     kept), so that two paths of different lengths can be compared sample by sample."""
     path = _path(path, "path")
-    if not isinstance(samples, int) or samples < 2:
-        raise ValueError(f"samples must be an integer ≥ 2, got {samples!r}")
+    samples = whole(samples, "samples", 2)
     s = np.linspace(0, len(path) - 1, samples)
     index = np.arange(len(path))
     return np.column_stack([np.interp(s, index, column) for column in path.T])

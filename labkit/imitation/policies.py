@@ -26,19 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from labkit.returns import register_return_type
-from labkit.validation import frozen
+from labkit.validation import as_array, frozen, whole
 
 __all__ = ["FeaturePolicy", "FourierFeatures"]
-
-
-def _matrix(value, name: str, columns: int | None = None) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.ndim != 2 or (columns is not None and array.shape[1] != columns):
-        want = f"(n, {columns})" if columns is not None else "(n, d)"
-        raise ValueError(f"{name} must have shape {want}, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must hold finite numbers")
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,14 +80,11 @@ class FourierFeatures:
         """Features for ``observations`` (n, d): ``μ, σ`` from them (``σ`` at least 1e-8, so a
         constant coordinate is not divided by zero), ``count`` random frequencies of width
         ``bandwidth`` drawn with ``np.random.default_rng(seed)``."""
-        observations = _matrix(observations, "observations")
-        if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
-            raise ValueError(f"count must be a positive integer, got {count!r}")
+        observations = as_array(observations, "observations", (None, None))
+        count = whole(count, "count")
         if not (isinstance(bandwidth, int | float) and math.isfinite(bandwidth) and bandwidth > 0):
             raise ValueError(f"bandwidth must be a positive number, got {bandwidth!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-            raise TypeError(f"seed must be an int, got {seed!r}")
-        rng = np.random.default_rng(int(seed))
+        rng = np.random.default_rng(whole(seed, "seed", 0))
         d = observations.shape[1]
         return cls(
             mean=observations.mean(axis=0),
@@ -118,9 +105,11 @@ class FourierFeatures:
 
     def __call__(self, observations) -> np.ndarray:
         """``φ`` of observations (n, d) → (n, size), or of one observation (d,) → (size,)."""
-        array = np.asarray(observations, dtype=float)
+        array = as_array(observations, "observations", (..., self.inputs))
         single = array.ndim == 1
-        x = _matrix(array[None] if single else array, "observations", self.inputs)
+        x = as_array(
+            array[None] if single else array, "observations", (None, self.inputs), finite=False
+        )
         z = (x - self.mean) / self.scale
         phi = np.hstack([np.cos(z @ self.frequencies + self.phases), z, np.ones((len(z), 1))])
         return phi[0] if single else phi

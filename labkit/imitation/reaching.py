@@ -49,7 +49,7 @@ import numpy as np
 from labkit.robots.arm import FrankaArm, load_arm
 from labkit.robots.ik import inverse_kinematics
 from labkit.robots.scenes import SCENES, Sphere
-from labkit.validation import as_configuration, positive
+from labkit.validation import as_configuration, positive, whole
 
 __all__ = [
     "OBSERVATION_SIZE",
@@ -122,10 +122,7 @@ class ReachingTask:
             positive(getattr(self, name), f"ReachingTask.{name}")
         for name in ("start_noise", "margin"):
             positive(getattr(self, name), f"ReachingTask.{name}", zero=True)
-        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer):
-            raise TypeError(f"ReachingTask.horizon must be an int, got {self.horizon!r}")
-        if self.horizon < 1:
-            raise ValueError(f"ReachingTask.horizon must be ≥ 1 step, got {self.horizon}")
+        whole(self.horizon, "ReachingTask.horizon (steps)")
         for name in ("nominal_hand", "goal_low", "goal_high"):
             object.__setattr__(
                 self, name, tuple(as_configuration(getattr(self, name), 3, f"ReachingTask.{name}"))
@@ -382,14 +379,6 @@ def rollout(
     )
 
 
-def _count(value, what: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise TypeError(f"{what} must be an int, got {value!r}")
-    if value < 1:
-        raise ValueError(f"{what} must be ≥ 1, got {value}")
-    return int(value)
-
-
 def expert_dataset(
     task: ReachingTask, episodes: int, rng: np.random.Generator, noise: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -399,7 +388,7 @@ def expert_dataset(
     With ``noise`` > 0 the executed actions are perturbed (``expert_noise``) and the labels
     stay the expert's clean actions at the states visited.
     """
-    episodes = _count(episodes, "episodes")
+    episodes = whole(episodes, "episodes")
     rng = _generator(rng)
     observations, actions = [], []
     for _ in range(episodes):
@@ -431,7 +420,7 @@ def evaluate(
 ) -> Evaluation:
     """Success rate, mean final error and collision rate of ``policy`` over ``episodes``
     episodes sampled with ``rng`` (the same ``rng`` seed gives every policy the same ones)."""
-    episodes = _count(episodes, "episodes")
+    episodes = whole(episodes, "episodes")
     rng = _generator(rng)
     runs = [rollout(task, policy, *task.sample(rng)) for _ in range(episodes)]
     return Evaluation(

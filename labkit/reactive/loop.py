@@ -25,6 +25,7 @@ import numpy as np
 
 from labkit.reactive.proximity import _Prefilter, _select, robot_link_geoms
 from labkit.robots.arm import FrankaArm
+from labkit.validation import whole
 
 __all__ = [
     "ACCELERATION_LIMITS",
@@ -255,8 +256,7 @@ def simulate(
     goal = np.asarray(goal, dtype=float)
     if goal.shape != (3,) or not np.all(np.isfinite(goal)):
         raise ValueError(f"goal must be an end-effector position (3 numbers), got {goal!r}")
-    if not (isinstance(record_every, int) and record_every >= 1):
-        raise ValueError(f"record_every must be a positive integer, got {record_every!r}")
+    record_every = whole(record_every, "record_every")
     if acceleration_limits is not None:
         if mode != "velocity":
             raise ValueError("acceleration_limits apply to velocity commands (mode='velocity')")
@@ -347,8 +347,7 @@ def clearance_along(
     """Times and clearances (m, up to ``distmax``) between ``arm`` and ``obstacles`` at every
     ``every``-th step of ``run``, moving obstacles where the run recorded them. It moves the
     simulation state of ``arm``: pass the arm the run was simulated with, or a copy."""
-    if every < 1:
-        raise ValueError(f"every must be a positive whole number, got {every!r}")
+    every = whole(every, "every")
     monitor = ClearanceMonitor(arm, list(obstacles), distmax=distmax)
     moving = []
     if run.obstacle is not None:  # the moving obstacles among them (mocap bodies of that name)

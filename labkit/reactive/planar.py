@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from labkit.validation import positive
+from labkit.validation import as_array, positive, whole
 
 __all__ = ["POINT_MODES", "UnicycleRun", "simulate_point", "simulate_unicycle"]
 
@@ -27,13 +27,6 @@ __all__ = ["POINT_MODES", "UnicycleRun", "simulate_point", "simulate_unicycle"]
 POINT_MODES = ("velocity", "force")
 
 Field = Callable[[np.ndarray], np.ndarray]
-
-
-def _start(start, size: int) -> np.ndarray:
-    point = np.array(start, dtype=float)
-    if point.shape != (size,) or not np.all(np.isfinite(point)):
-        raise ValueError(f"start must be {size} finite numbers, got {start!r}")
-    return point
 
 
 def simulate_point(
@@ -60,7 +53,7 @@ def simulate_point(
     seconds, dt = positive(seconds, "seconds"), positive(dt, "dt")
     if not math.isfinite(damping):
         raise ValueError(f"damping must be a finite number, got {damping!r}")
-    p, v = _start(start, 2), np.zeros(2)
+    p, v = as_array(start, "start", (2,)), np.zeros(2)
     trace = [p.copy()]
     for _ in range(int(round(seconds / dt))):
         force = np.asarray(field(p), dtype=float).reshape(2)
@@ -106,9 +99,8 @@ def simulate_unicycle(
     :math:`\lvert A(q)\,\dot q\rvert`, which a correct projection keeps at rounding level.
     """
     dt, turn_gain = positive(dt, "dt"), positive(turn_gain, "turn_gain")
-    if not (isinstance(steps, int) and steps >= 1):
-        raise ValueError(f"steps must be a positive whole number, got {steps!r}")
-    q = _start(start, 3)
+    steps = whole(steps, "steps")
+    q = as_array(start, "start", (3,))
     states, residuals = [q.copy()], []
     for _ in range(steps):
         force = np.asarray(field(q[:2]), dtype=float).reshape(2)

@@ -25,6 +25,7 @@ from labkit.reactive.loop import ACCELERATION_LIMITS, Run, SinusoidPath, clearan
 from labkit.robots.arm import FrankaArm, load_arm
 from labkit.robots.ik import inverse_kinematics
 from labkit.robots.scenes import SCENES, Box, Capsule, Sphere
+from labkit.validation import as_array
 
 __all__ = ["ACTUATIONS", "Controller", "Scenario", "ScenarioRun", "run_scenario"]
 
@@ -33,13 +34,6 @@ ACTUATIONS = {"position": "velocity", "torque": "torque"}
 
 #: ``controller(arm, t, q, q̇)`` returns the (7,) command; ``arm`` is the controller's own copy
 Controller = Callable[[FrankaArm, float, np.ndarray, np.ndarray], np.ndarray]
-
-
-def _point(value, what: str, size: int) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.shape != (size,) or not np.all(np.isfinite(array)):
-        raise ValueError(f"Scenario.{what} must be {size} finite numbers, got {value!r}")
-    return array
 
 
 @dataclass(frozen=True)
@@ -69,11 +63,11 @@ class Scenario:
     name: str = ""
 
     def __post_init__(self):
-        object.__setattr__(self, "goal", _point(self.goal, "goal", 3))
+        object.__setattr__(self, "goal", as_array(self.goal, "Scenario.goal", (3,)))
         if self.start is not None:
-            object.__setattr__(self, "start", _point(self.start, "start", 3))
+            object.__setattr__(self, "start", as_array(self.start, "Scenario.start", (3,)))
         if self.q0 is not None:
-            object.__setattr__(self, "q0", _point(self.q0, "q0", 7))
+            object.__setattr__(self, "q0", as_array(self.q0, "Scenario.q0", (7,)))
         if self.scene not in SCENES["franka"]:
             raise ValueError(
                 f"unknown scene {self.scene!r}; valid scenes: {', '.join(SCENES['franka'])}"

@@ -38,8 +38,9 @@ from dm_control.suite import cartpole
 from dm_control.utils import rewards
 from lxml import etree
 
-from labkit.rl.policies import _kind, _size, make_policies, make_policy, parameter_shape
+from labkit.rl.policies import _kind, make_policies, make_policy, parameter_shape
 from labkit.rl.rollouts import Episode, _context, _positive_or_none, _worker_count
+from labkit.validation import whole
 
 __all__ = ["BATCHED", "BatchedRollouts", "CartpoleBatch"]
 
@@ -82,7 +83,7 @@ class CartpoleBatch:
     STEPS = 1000
 
     def __init__(self, size: int):
-        self.size = _size(size, "size")
+        self.size = whole(size, "size")
         self.model = model = _replicated_model(self.size)
         self.data = mujoco.MjData(model)
 

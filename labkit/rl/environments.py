@@ -24,11 +24,11 @@ from __future__ import annotations
 import inspect
 
 import dm_env
-import numpy as np
 from dm_control import suite
 
 from labkit.rl.franka_reach import reach
 from labkit.rl.quadruped_walk import walk
+from labkit.validation import whole
 
 __all__ = ["ENVIRONMENTS", "make"]
 
@@ -47,9 +47,7 @@ def make(name: str, seed: int | None = None, **options) -> dm_env.Environment:
     if name not in ENVIRONMENTS:
         raise ValueError(f"unknown environment {name!r}; valid names: {', '.join(ENVIRONMENTS)}")
     if seed is not None:
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
-        seed = int(seed)
+        seed = whole(seed, "seed (or None)", 0)
     valid = _OPTIONS[name]
     unknown = sorted(set(options) - set(valid))
     if unknown:

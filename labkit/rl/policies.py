@@ -42,6 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labkit.validation import whole
+
 __all__ = [
     "POLICIES",
     "FourierPolicy",
@@ -65,24 +67,18 @@ def _kind(kind: str) -> str:
     return kind
 
 
-def _size(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 def parameter_shape(
     kind: str, observation_size: int, action_size: int, *, features: int = FEATURES
 ) -> tuple[int, int]:
     """Shape of the parameters θ = [W | b] of a ``kind`` policy: (m, n + 1) linear,
     (m, D + 1) fourier (the bias b is the last column); (1, H (n + 1) + m (H + 1)) mlp."""
-    m, n = _size(action_size, "action_size"), _size(observation_size, "observation_size")
+    m, n = whole(action_size, "action_size"), whole(observation_size, "observation_size")
     if _kind(kind) == "linear":
         return (m, n + 1)
     if kind == "mlp":
-        hidden = _size(features, "features")
+        hidden = whole(features, "features")
         return (1, hidden * (n + 1) + m * (hidden + 1))
-    return (m, _size(features, "features") + 1)
+    return (m, whole(features, "features") + 1)
 
 
 def _normaliser(mean, std, n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -19,19 +19,13 @@ from labkit.returns import register_return_type
 from labkit.rl.environments import make
 from labkit.rl.policies import POLICIES, make_policy, parameter_shape
 from labkit.rl.rollouts import Episode, observation_size, rollout
+from labkit.validation import as_array, whole
 
 __all__ = ["Normaliser", "Training", "evaluate"]
 
 #: the smallest standard deviation a policy divides by, so that an observation number that has
 #: barely moved yet (a joint at rest in the first episodes) is not blown up
 MIN_STD = 1e-2
-
-
-def _vector(value, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.ndim != 1 or not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be a finite vector (n,), got shape {array.shape}")
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,19 +39,16 @@ class Normaliser:
     m2: np.ndarray
 
     def __post_init__(self):
-        if isinstance(self.count, bool) or not isinstance(self.count, int | np.integer):
-            raise TypeError(f"Normaliser.count must be an int, got {self.count!r}")
-        if self.count < 0:
-            raise ValueError(f"Normaliser.count must be ≥ 0, got {self.count}")
-        mean = _vector(self.mean, "Normaliser.mean")
-        m2 = _vector(self.m2, "Normaliser.m2")
+        count = whole(self.count, "Normaliser.count", 0)
+        mean = as_array(self.mean, "Normaliser.mean", (None,))
+        m2 = as_array(self.m2, "Normaliser.m2", (None,))
         if m2.shape != mean.shape:
             raise ValueError(
                 f"Normaliser.m2 must have the shape of the mean {mean.shape}, got {m2.shape}"
             )
         if np.any(m2 < -1e-9 * (1.0 + np.abs(m2).max())):
             raise ValueError("Normaliser.m2 is a sum of squares and cannot be negative")
-        object.__setattr__(self, "count", int(self.count))
+        object.__setattr__(self, "count", count)
         object.__setattr__(self, "mean", mean)
         object.__setattr__(self, "m2", np.maximum(m2, 0.0))
 

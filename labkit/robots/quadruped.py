@@ -26,6 +26,7 @@ import numpy as np
 from labkit.robots import _pickle as _robot_pickle
 from labkit.robots.base import Robot
 from labkit.robots.scenes import ENV_CONTYPE, Obstacle, scene_spec
+from labkit.validation import whole
 
 __all__ = ["Quadruped", "load_quadruped", "LEG_NAMES", "JOINT_NAMES", "STAND_POSE"]
 
@@ -324,8 +325,7 @@ class Quadruped(Robot):
         If given, ``controller()`` is called before every step and its 12
         values are written to the actuators (targets or torques, by variant).
         """
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-            raise ValueError(f"n must be a non-negative integer number of steps, got {n!r}")
+        n = whole(n, "n (physics steps)", 0)
         model, data, actuators = self.model, self.data, self.actuator_ids
         for _ in range(n):
             if controller is not None:

@@ -23,7 +23,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from labkit.validation import positive
+from labkit.validation import as_array, positive
 
 __all__ = [
     "MODELS_DIR",
@@ -157,19 +157,22 @@ def add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle, name: str) -> mujoco.M
             f"an element called {name!r} already exists in the scene; pick another name"
         )
     if isinstance(obstacle, Box):
+        size = as_array(obstacle.size, "Box.size", (3,))
+        if np.any(size <= 0):
+            raise ValueError(f"Box.size must be positive, got {obstacle.size!r}")
         geom_kwargs = dict(
             type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=_vector(obstacle.size, 3, "Box.size", positive=True),
-            quat=_vector(obstacle.quat, 4, "Box.quat"),
+            size=size,
+            quat=as_array(obstacle.quat, "Box.quat", (4,)),
         )
-        pos = _vector(obstacle.pos, 3, "Box.pos")
+        pos = as_array(obstacle.pos, "Box.pos", (3,))
     elif isinstance(obstacle, Sphere):
         radius = positive(obstacle.radius, "Sphere.radius")
         geom_kwargs = dict(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0.0, 0.0])
-        pos = _vector(obstacle.pos, 3, "Sphere.pos")
+        pos = as_array(obstacle.pos, "Sphere.pos", (3,))
     elif isinstance(obstacle, Capsule):
-        start = _vector(obstacle.start, 3, "Capsule.start")
-        end = _vector(obstacle.end, 3, "Capsule.end")
+        start = as_array(obstacle.start, "Capsule.start", (3,))
+        end = as_array(obstacle.end, "Capsule.end", (3,))
         radius = positive(obstacle.radius, "Capsule.radius")
         # fromto fixes the geom's placement, relative to the body it belongs to.
         pos = (start + end) / 2 if obstacle.moving else np.zeros(3)
@@ -184,7 +187,7 @@ def add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle, name: str) -> mujoco.M
         )
     common = dict(
         name=name,
-        rgba=_vector(obstacle.rgba, 4, "rgba"),
+        rgba=as_array(obstacle.rgba, "rgba", (4,)),
         contype=ENV_CONTYPE,
         conaffinity=ENV_CONAFFINITY,
         **geom_kwargs,
@@ -195,12 +198,3 @@ def add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle, name: str) -> mujoco.M
     if isinstance(obstacle, Capsule):
         return spec.worldbody.add_geom(**common)
     return spec.worldbody.add_geom(pos=pos, **common)
-
-
-def _vector(value, length: int, what: str, positive: bool = False) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.shape != (length,) or not np.all(np.isfinite(array)):
-        raise ValueError(f"{what} must be {length} finite numbers, got {value!r}")
-    if positive and np.any(array <= 0):
-        raise ValueError(f"{what} must be positive, got {value!r}")
-    return array

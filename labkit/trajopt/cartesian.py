@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labkit.returns import register_return_type
+from labkit.validation import whole
 
 __all__ = ["CartesianLine", "line_targets", "manipulability", "pose_error"]
 
@@ -35,9 +36,7 @@ def line_targets(x_start, x_goal, steps: int) -> np.ndarray:
         raise ValueError(
             f"x_start and x_goal must be 3 finite numbers, got {x_start!r}, {x_goal!r}"
         )
-    if not (isinstance(steps, int | np.integer) and steps >= 1):
-        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
-    t = np.linspace(0.0, 1.0, int(steps) + 1)[:, None]
+    t = np.linspace(0.0, 1.0, whole(steps, "steps") + 1)[:, None]
     return a + t * (b - a)
 
 

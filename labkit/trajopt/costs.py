@@ -54,7 +54,7 @@ import numpy as np
 
 from labkit.geometry.symbolic import SymbolicArm
 from labkit.trajopt.problem import TrajectoryProblem
-from labkit.validation import positive
+from labkit.validation import positive, whole
 
 __all__ = [
     "ObstacleCost",
@@ -138,11 +138,7 @@ class ObstacleCost:
             raise ValueError(f"problem must be a TrajectoryProblem, got {type(problem).__name__}")
         self.problem = problem
         self.epsilon = positive(epsilon, "epsilon", "the margin in metres")
-        if isinstance(resolution, bool) or not isinstance(resolution, int | np.integer):
-            raise ValueError(f"resolution must be a whole number >= 1, got {resolution!r}")
-        if resolution < 1:
-            raise ValueError(f"resolution must be >= 1 point per interval, got {resolution}")
-        self.resolution = int(resolution)
+        self.resolution = whole(resolution, "resolution (points per interval)")
         if symbolic is None:
             symbolic = SymbolicArm.from_arm(problem.arm, self_pairs=self_pairs)
         elif not isinstance(symbolic, SymbolicArm) or symbolic.model.arm is not problem.arm:

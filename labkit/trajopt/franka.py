@@ -33,6 +33,7 @@ import numpy as np
 from labkit.planning.franka import FRANKA_QUERIES
 from labkit.robots.scenes import Obstacle
 from labkit.trajopt.problem import GoalRegion, TrajectoryProblem
+from labkit.validation import whole
 
 __all__ = [
     "FrankaTrajectory",
@@ -166,8 +167,7 @@ def resample_by_arc_length(waypoints, knots: int) -> np.ndarray:
     waypoints = np.asarray(waypoints, dtype=float)
     if waypoints.ndim != 2 or waypoints.shape[1] != 7 or len(waypoints) < 2:
         raise ValueError(f"waypoints must have shape (W, 7), W >= 2, got {waypoints.shape}")
-    if isinstance(knots, bool) or not isinstance(knots, int | np.integer) or knots < 2:
-        raise ValueError(f"knots must be a whole number >= 2, got {knots!r}")
+    knots = whole(knots, "knots", 2)
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(waypoints, axis=0), axis=1))])
     tau = np.linspace(0.0, 1.0, knots + 1)
     s = tau**3 * (10 - 15 * tau + 6 * tau**2) * arc[-1]

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from labkit.validation import as_array, whole
+
 __all__ = ["Disc", "PlanarProblem", "offset_disc_problem"]
 
 
@@ -69,8 +71,7 @@ class PlanarProblem:
         object.__setattr__(self, "discs", discs)
         if not (math.isfinite(self.safety) and self.safety >= 0):
             raise ValueError(f"safety must be a distance >= 0, got {self.safety!r}")
-        if not (isinstance(self.knots, int | np.integer) and self.knots >= 2):
-            raise ValueError(f"knots must be an integer >= 2, got {self.knots!r}")
+        whole(self.knots, "knots", 2)
         if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step > 0):
             raise ValueError(f"max_step must be positive or None, got {self.max_step!r}")
         for which in ("start", "goal"):
@@ -110,15 +111,7 @@ class PlanarProblem:
 
     # ------------------------------------------------------------ measures
     def _points(self, points) -> np.ndarray:
-        array = np.asarray(points, dtype=float)
-        if array.shape != (self.knots + 1, 2):
-            raise ValueError(
-                f"a path must be an array ({self.knots + 1}, 2) of points P_0 … P_N, "
-                f"got shape {array.shape}"
-            )
-        if not np.all(np.isfinite(array)):
-            raise ValueError("a path must be finite (no NaN or inf)")
-        return array
+        return as_array(points, "points (the path P_0 … P_N)", (self.knots + 1, 2))
 
     def cost(self, points) -> float:
         """Σ_n ‖P_n − P_{n−1}‖²."""

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labkit.returns import register_return_type
+from labkit.validation import whole
 
 __all__ = ["Polynomial", "PiecewisePolynomial"]
 
@@ -97,8 +98,7 @@ class Polynomial(_Profile):
         t, scalar = _times(times)
         if np.any(t < -1e-12) or np.any(t > self.duration + 1e-12):
             raise ValueError(f"times must lie in [0, {self.duration:g}] s, got {times!r}")
-        if not (isinstance(order, int | np.integer) and order >= 0):
-            raise ValueError(f"order must be an integer >= 0, got {order!r}")
+        order = whole(order, "order", 0)
         a = self.coefficients
         # d^order/dt^order t^i = i!/(i - order)! t^(i - order)
         powers = np.arange(order, len(a))

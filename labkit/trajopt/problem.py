@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from labkit.robots.arm import DOF
-from labkit.validation import as_configuration, format_q
+from labkit.validation import as_array, as_configuration, format_q, frozen, whole
 
 if TYPE_CHECKING:
     from labkit.robots.arm import FrankaArm
@@ -120,17 +120,6 @@ def finite_differences(positions, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return velocities, accelerations
 
 
-def _vector3(value, what: str) -> np.ndarray:
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{what} must be 3 numbers, got {value!r}") from error
-    if array.shape != (3,) or not np.isfinite(array).all():
-        raise ValueError(f"{what} must be 3 finite numbers, got {value!r}")
-    array.setflags(write=False)
-    return array
-
-
 def _direction(vector: np.ndarray) -> str:
     """``+x``, ``−z``, ... for a unit axis vector."""
     j = int(np.argmax(np.abs(vector)))
@@ -160,8 +149,8 @@ class GoalRegion:
 
     def __post_init__(self):
         set_ = object.__setattr__
-        set_(self, "centre", _vector3(self.centre, "GoalRegion.centre"))
-        half = _vector3(self.half_extents, "GoalRegion.half_extents")
+        set_(self, "centre", frozen(as_array(self.centre, "GoalRegion.centre", (3,))))
+        half = frozen(as_array(self.half_extents, "GoalRegion.half_extents", (3,)))
         if np.any(half <= 0):
             raise ValueError(
                 f"GoalRegion.half_extents must be positive (metres), got {half.tolist()}"
@@ -173,7 +162,7 @@ class GoalRegion:
                 "hand may tilt from it), or neither"
             )
         if self.axis is not None:
-            axis = _vector3(self.axis, "GoalRegion.axis")
+            axis = frozen(as_array(self.axis, "GoalRegion.axis", (3,)))
             if not np.linalg.norm(axis) > 1e-9:
                 raise ValueError(f"GoalRegion.axis must be a non-zero vector, got {axis.tolist()}")
             angle = float(self.angle)
@@ -289,11 +278,7 @@ class TrajectoryProblem:
             raise ValueError(
                 f"goal must be a labkit.trajopt.problem.GoalRegion, got {type(self.goal).__name__}"
             )
-        if isinstance(self.knots, bool) or not isinstance(self.knots, int | np.integer):
-            raise ValueError(f"knots must be a whole number >= 2, got {self.knots!r}")
-        if self.knots < 2:
-            raise ValueError(f"knots must be >= 2 (intervals of the trajectory), got {self.knots}")
-        set_(self, "knots", int(self.knots))
+        set_(self, "knots", whole(self.knots, "knots (intervals of the trajectory)", 2))
         try:
             duration = float(self.duration)
         except (TypeError, ValueError) as error:

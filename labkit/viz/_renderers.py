@@ -16,6 +16,7 @@ from collections import OrderedDict
 import mujoco
 import numpy as np
 
+from labkit.validation import whole
 from labkit.viz import _gl
 from labkit.viz._gl import backend_report
 
@@ -87,10 +88,8 @@ def _no_context(reason: str) -> RuntimeError:
 
 
 def _check_size(model: mujoco.MjModel, width: int, height: int) -> None:
-    if not (isinstance(width, int | np.integer) and isinstance(height, int | np.integer)):
-        raise TypeError(f"width and height must be integers, got {width!r} and {height!r}")
-    if width < 1 or height < 1:
-        raise ValueError(f"width and height must be positive, got {width} × {height}")
+    whole(width, "width")
+    whole(height, "height")
     max_w, max_h = model.vis.global_.offwidth, model.vis.global_.offheight
     if width > max_w or height > max_h:
         raise ValueError(

@@ -20,6 +20,7 @@ from scipy.interpolate import make_lsq_spline
 
 from labkit.cito.plan import LEGS, Plan
 from labkit.cito.task import BODY_CLEARANCE, Task
+from labkit.validation import whole
 
 __all__ = ["gait_diagram", "plan_figure", "plot_forces", "plot_motion", "spline_figure", "top_view"]
 
@@ -145,8 +146,7 @@ def spline_figure(plan: Plan, pieces: int = 6, foot: int = 0):
     force f^N (N, per interval) with the same kind of spline through the intervals' middles.
     The titles give each fit's worst error at the knots."""
     plan = _check(plan)
-    if isinstance(pieces, bool) or not isinstance(pieces, int | np.integer) or pieces < 1:
-        raise ValueError(f"pieces must be a whole number ≥ 1, got {pieces!r}")
+    pieces = whole(pieces, "pieces")
     if plan.knots < pieces + 3:
         raise ValueError(f"a plan of {plan.knots} intervals fits at most {plan.knots - 3} pieces")
     if foot not in range(len(LEGS)):

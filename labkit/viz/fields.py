@@ -26,6 +26,7 @@ import numpy as np
 from matplotlib.axes import Axes
 
 from labkit.reactive import Run, ScenarioRun, UnicycleRun, clearance_along
+from labkit.validation import whole
 from labkit.viz.plot import plot_field, plot_world
 from labkit.viz.widgets import sliders
 from labkit.world2d import World2D
@@ -196,8 +197,7 @@ def plot_unicycle(
     world: World2D, goal, run: UnicycleRun, every: int = 60, ax: Axes | None = None
 ) -> Axes:
     """A unicycle run over ``world``: its path, and its heading every ``every`` steps."""
-    if every < 1:
-        raise ValueError(f"every must be a positive whole number, got {every!r}")
+    every = whole(every, "every")
     ax = plot_world(world, ax=ax, show_query=False)
     states = run.states
     ax.plot(states[:, 0], states[:, 1], color="tab:orange")

@@ -26,6 +26,7 @@ from matplotlib.axes import Axes
 
 from labkit.imitation.drawing import DrawingPlane, Field, HandRun
 from labkit.robots import FrankaArm
+from labkit.validation import whole
 from labkit.viz import cameras
 from labkit.viz._renderers import add_marker, renderer
 from labkit.viz.cameras import Camera, look_at
@@ -103,8 +104,7 @@ def streamlines(
         raise ValueError(
             f"bounds must be (x_min, x_max, y_min, y_max) with min < max, got {bounds!r}"
         )
-    if not (isinstance(n, int) and n >= 2):
-        raise ValueError(f"n must be an integer >= 2 (grid points per axis), got {n!r}")
+    n = whole(n, "n (grid points per axis)", 2)
     xs, ys = np.linspace(box[0], box[1], n), np.linspace(box[2], box[3], n)
     grid_x, grid_y = np.meshgrid(xs, ys)
     points = np.stack([grid_x.ravel(), grid_y.ravel()], axis=1)

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from labkit.validation import whole
+
 __all__ = ["save_video", "show_image", "show_video", "show_videos"]
 
 
@@ -104,8 +106,8 @@ def show_videos(
         )
     if not all(isinstance(c, str) and c.strip() for c in captions):
         raise ValueError(f"each caption must be a non-empty string, got {captions!r}")
-    if columns is not None and not (isinstance(columns, int) and columns >= 1):
-        raise ValueError(f"columns must be a positive integer, got {columns!r}")
+    if columns is not None:
+        columns = whole(columns, "columns")
     if not _in_notebook():
         for caption, video in zip(captions, clips, strict=True):
             print(

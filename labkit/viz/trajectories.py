@@ -27,6 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from labkit.trajopt import CartesianLine, PiecewisePolynomial, Polynomial
 from labkit.trajopt.cartesian import manipulability
+from labkit.validation import whole
 
 __all__ = [
     "LimitRatios",
@@ -128,8 +129,7 @@ def plot_profiles(
     if len(dof) != 1:
         raise ValueError(f"the trajectories have different numbers of joints: {sorted(dof)}")
     (dof,) = dof
-    if not (isinstance(joint, int | np.integer) and 0 <= joint < dof):
-        raise ValueError(f"joint must be an index 0 … {dof - 1}, got {joint!r}")
+    joint = whole(joint, "joint (an index)", 0, most=dof - 1)
     longest = max(p.duration for p in polynomials.values())
     rest = 0.1 * longest if rest is None else float(rest)
     if not rest >= 0:

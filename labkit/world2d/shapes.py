@@ -22,25 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labkit.validation import as_array
+
 __all__ = ["Circle", "Polygon", "Rect", "Shape"]
-
-
-def _points(ps, what: str = "points") -> np.ndarray:
-    """``ps`` as a finite float array of shape (N, 2), or a ValueError saying what is wrong."""
-    array = np.asarray(ps, dtype=float)
-    if array.ndim != 2 or array.shape[1] != 2:
-        raise ValueError(f"{what} must have shape (N, 2), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{what} must be finite")
-    return array
-
-
-def _point(p, what: str = "p") -> np.ndarray:
-    """``p`` as a finite float array of shape (2,), or a ValueError saying what is wrong."""
-    array = np.asarray(p, dtype=float)
-    if array.shape != (2,) or not np.all(np.isfinite(array)):
-        raise ValueError(f"{what} must be 2 finite numbers (x, y), got {p!r}")
-    return array
 
 
 def _unit(v: np.ndarray, norm: np.ndarray) -> np.ndarray:
@@ -61,7 +45,8 @@ class Rect:
     name: str | None = None
 
     def __post_init__(self):
-        lower, upper = _point(self.lower, "Rect.lower"), _point(self.upper, "Rect.upper")
+        lower = as_array(self.lower, "Rect.lower (x, y)", (2,))
+        upper = as_array(self.upper, "Rect.upper (x, y)", (2,))
         if not np.all(upper > lower):
             raise ValueError(f"Rect needs upper > lower, got lower={lower}, upper={upper}")
         object.__setattr__(self, "lower", lower)
@@ -103,7 +88,7 @@ class Circle:
     name: str | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _point(self.center, "Circle.center"))
+        object.__setattr__(self, "center", as_array(self.center, "Circle.center (x, y)", (2,)))
         if not (math.isfinite(self.radius) and self.radius > 0):
             raise ValueError(f"Circle.radius must be positive, got {self.radius!r}")
         object.__setattr__(self, "radius", float(self.radius))
@@ -127,7 +112,7 @@ class Polygon:
     name: str | None = None
 
     def __post_init__(self):
-        vertices = _points(self.vertices, "Polygon.vertices")
+        vertices = as_array(self.vertices, "Polygon.vertices", (None, 2))
         if len(vertices) < 3:
             raise ValueError(f"a Polygon needs at least 3 vertices, got {len(vertices)}")
         x, y = vertices[:, 0], vertices[:, 1]

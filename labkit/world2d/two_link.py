@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labkit.validation import whole
 from labkit.world2d.grid import OccupancyGrid
 from labkit.world2d.world import World2D
 
@@ -78,8 +79,7 @@ class TwoLinkArm:
         Cell ``(i, j)`` is occupied when the arm at its centre collides (see
         :meth:`in_collision_batch`); plot it with :func:`labkit.viz.plot.plot_grid`.
         """
-        if not (isinstance(cells, int | np.integer) and cells >= 2):
-            raise ValueError(f"cells must be an integer of at least 2, got {cells!r}")
+        cells = whole(cells, "cells (per axis)", 2)
         grid = OccupancyGrid(np.zeros((cells, cells), bool), np.full(2, -np.pi), 2 * np.pi / cells)
         i, j = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
         centres = grid.cell_center(np.stack([i, j], axis=-1).reshape(-1, 2))

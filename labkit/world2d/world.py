@@ -15,14 +15,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from labkit.returns import register_return_type
+from labkit.validation import as_array
 from labkit.world2d.grid import OccupancyGrid
 from labkit.world2d.shapes import (
     Circle,
     Polygon,
     Rect,
     Shape,
-    _point,
-    _points,
     _polygon_distance_and_parity,
 )
 
@@ -44,15 +43,18 @@ class World2D:
     goal: np.ndarray | None = None
 
     def __post_init__(self):
-        self.lower, self.upper = _point(self.lower, "lower"), _point(self.upper, "upper")
+        self.lower, self.upper = (
+            as_array(self.lower, "lower (x, y)", (2,)),
+            as_array(self.upper, "upper (x, y)", (2,)),
+        )
         if not np.all(self.upper > self.lower):
             raise ValueError(f"need upper > lower, got {self.lower} and {self.upper}")
         self.obstacles = list(self.obstacles)
         for obstacle in self.obstacles:
             if not isinstance(obstacle, Rect | Circle | Polygon):
                 raise TypeError(f"obstacles must be Rect, Circle or Polygon, got {obstacle!r}")
-        self.start = None if self.start is None else _point(self.start, "start")
-        self.goal = None if self.goal is None else _point(self.goal, "goal")
+        self.start = None if self.start is None else as_array(self.start, "start (x, y)", (2,))
+        self.goal = None if self.goal is None else as_array(self.goal, "goal (x, y)", (2,))
 
     def obstacle_name(self, index: int) -> str:
         obstacle = self.obstacles[index]
@@ -60,7 +62,7 @@ class World2D:
 
     # ---------------------------------------------------------- point tests
     def in_bounds_batch(self, ps) -> np.ndarray:
-        ps = _points(ps)
+        ps = as_array(ps, "points", (None, 2))
         return np.all((ps >= self.lower) & (ps <= self.upper), axis=1)
 
     def _packed(self) -> tuple[np.ndarray, ...]:
@@ -95,7 +97,7 @@ class World2D:
 
     def in_collision_batch(self, ps) -> np.ndarray:
         """Flags (N,): whether each point lies in (or on) some obstacle."""
-        ps = _points(ps)
+        ps = as_array(ps, "points", (None, 2))
         centres, radii, lowers, uppers, starts, ends, firsts = self._packed()
         flags = np.zeros(len(ps), dtype=bool)
         if len(radii):
@@ -110,18 +112,18 @@ class World2D:
         return flags
 
     def in_collision(self, p) -> bool:
-        return bool(self.in_collision_batch(_point(p)[None])[0])
+        return bool(self.in_collision_batch(as_array(p, "p (x, y)", (2,))[None])[0])
 
     def is_free_batch(self, ps) -> np.ndarray:
         """Flags (N,): in bounds and not in any obstacle."""
         return self.in_bounds_batch(ps) & ~self.in_collision_batch(ps)
 
     def is_free(self, p) -> bool:
-        return bool(self.is_free_batch(_point(p)[None])[0])
+        return bool(self.is_free_batch(as_array(p, "p (x, y)", (2,))[None])[0])
 
     def colliding_obstacles(self, p) -> list[str]:
         """Names of the obstacles that contain ``p``."""
-        p = _point(p)[None]
+        p = as_array(p, "p (x, y)", (2,))[None]
         return [self.obstacle_name(i) for i, o in enumerate(self.obstacles) if o.contains(p)[0]]
 
     # ------------------------------------------------------ signed distance
@@ -134,7 +136,7 @@ class World2D:
         obstacles). With ``include_bounds`` the walls count too, through
         ``d_walls(p) = min(p - lower, upper - p)`` (exact inside the bounds).
         """
-        ps = _points(ps)
+        ps = as_array(ps, "points", (None, 2))
         best = np.full(len(ps), np.inf)
         gradient = np.zeros_like(ps)
         candidates = [o.distance_and_gradient(ps) for o in self.obstacles]
@@ -151,7 +153,7 @@ class World2D:
 
     def signed_distance_batch(self, ps, include_bounds: bool = False) -> np.ndarray:
         """Signed distances (N,), as in :meth:`distance_and_gradient` (without the gradient)."""
-        ps = _points(ps)
+        ps = as_array(ps, "points", (None, 2))
         centres, radii, lowers, uppers, starts, ends, firsts = self._packed()
         best = np.full(len(ps), np.inf)
         if len(radii):
@@ -169,11 +171,13 @@ class World2D:
         return best
 
     def signed_distance(self, p, include_bounds: bool = False) -> float:
-        return float(self.distance_and_gradient(_point(p)[None], include_bounds)[0][0])
+        return float(
+            self.distance_and_gradient(as_array(p, "p (x, y)", (2,))[None], include_bounds)[0][0]
+        )
 
     def gradient(self, p, include_bounds: bool = False) -> np.ndarray:
         """``∇d(p)`` (2,): unit vector away from the nearest obstacle boundary."""
-        return self.distance_and_gradient(_point(p)[None], include_bounds)[1][0]
+        return self.distance_and_gradient(as_array(p, "p (x, y)", (2,))[None], include_bounds)[1][0]
 
     # ------------------------------------------------------ occupancy grid
     def occupancy_grid(self, resolution: float, conservative: bool = False) -> OccupancyGrid:
