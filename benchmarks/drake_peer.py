@@ -248,7 +248,7 @@ def drake_scene(arm) -> DrakeScene:
                 filtered += 1
     # link1's capsule lies on joint 1's axis: 5 mm above the floor in every configuration,
     # so a clearance margin above 5 mm could never hold against the world (the clearance of
-    # labkit.trajopt.verify leaves link0 and link1 out for the same reason)
+    # labkit.trajopt.report leaves link0 and link1 out for the same reason)
     world = GeometrySet(plant.GetCollisionGeometriesForBody(plant.world_body()))
     for body in _FIXED_DISTANCE_BODIES:
         geoms = plant.GetCollisionGeometriesForBody(plant.GetBodyByName(body))

@@ -141,6 +141,7 @@ TOPICS: tuple[Topic, ...] = (
             "labkit.rl.quadruped_walk",
             "labkit.rl.policies",
             "labkit.rl.rollouts",
+            "labkit.rl.parallel",
             "labkit.rl.training",
             "labkit.rl.search",
             "labkit.rl.bandit",

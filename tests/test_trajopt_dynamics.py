@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.trajopt.dynamics import FUNCTIONS, Links, SymbolicDynamics
+from labkit.trajopt.dynamics import FUNCTIONS, SymbolicDynamics
+from labkit.trajopt.links import Links
 from labkit.trajopt.problem import finite_differences
 
 #: measured max |τ − mj_inverse| 1.4e-13 N·m over the 60 samples per scene (and over 200),

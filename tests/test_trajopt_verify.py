@@ -15,7 +15,8 @@ import pytest
 
 import labkit
 from labkit.trajopt.problem import GoalRegion, TrajectoryProblem, finite_differences
-from labkit.trajopt.verify import sample_trajectory, trajectory_report, verify_trajectory
+from labkit.trajopt.report import trajectory_report
+from labkit.trajopt.verify import sample_trajectory, verify_trajectory
 
 #: found by IK (labkit.robots.ik) for the hand at (0.45, −0.35, 0.42), joint 7 turned by π/2
 #: so the hand's narrow side leads; the end mirrors it in y

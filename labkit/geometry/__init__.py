@@ -19,8 +19,9 @@
   as one :class:`~labkit.geometry.sphere_arrays.SphereArrays`;
 - :mod:`~labkit.geometry.symbolic` — :class:`SymbolicArm`: the same spheres in CasADi
   (symbolic kinematics, exact distances, trajectories mapped in one call) for trajectory
-  optimisation, with its distances in :mod:`~labkit.geometry.symbolic_distance`. Loaded
-  on first use: CasADi takes 0.2 s to import, and ``import labkit`` does not need it.
+  optimisation, with its body frames in :mod:`~labkit.geometry.symbolic_kinematics` and
+  its distances in :mod:`~labkit.geometry.symbolic_distance`. Loaded on first use: CasADi
+  takes 0.2 s to import, and ``import labkit`` does not need it.
 """
 
 from labkit.geometry.arm_model import (

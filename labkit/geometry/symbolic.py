@@ -5,7 +5,7 @@
 :mod:`~labkit.geometry.spheres`, the scene's obstacles and the pairs MuJoCo checks —
 as ``casadi.Function`` objects of the joint angles ``q`` (7,):
 
-    x_b(q), R_b(q)            the chain's composition (see KinematicChain), in SX
+    x_b(q), R_b(q)            the chain's composition, in SX (symbolic_kinematics)
     c_s(q) = x_b(s) + R_b(s) p_s                       sphere centres
     g_so(q) = φ_o(c_s(q)) − r_s                        sphere s – obstacle o
     g_st(q) = ‖c_s(q) − c_t(q)‖ − r_s − r_t            sphere s – sphere t (self pairs)
@@ -15,30 +15,11 @@ as the numpy model, 7e-15 apart measured). Every Function maps over a trajectory
 (``Function.map``): a (7, T) matrix of knots gives a (K, T) matrix of clearances,
 for ``casadi.Opti`` constraints or a CHOMP/STOMP cost.
 
-**The box distance and its kinks.** For a box of half-sizes ``h`` and a point with
-box coordinates ``p``, with ``u = |p| − h`` per axis and ``m = max_k u_k``,
-
-    φ(p) = ‖max(u, 0)‖   if m > 0 (outside),        φ(p) = m   otherwise (inside).
-
-Outside, ``φ`` is the distance to a convex set: continuously differentiable, with
-gradient the unit vector from the nearest box point (``|∇φ| = 1``, never zero), so a
-constraint ``g(q) ≥ margin`` with ``margin > 0`` lies where ``g`` is C¹ — IPOPT's
-setting. ``φ`` is not differentiable on the box's edges and corners and on the
-inside's medial planes (where two faces are equally near, ``u_i = u_j = m``). There
-the derivative CasADi returns is a convex combination of the nearest faces'
-outward normals (``fmax`` splits ties half-half): an element of the Clarke
-subdifferential of the convex ``φ``, which points out of the box, so a step from an
-infeasible iterate (a sphere inside) moves the sphere out. On a face, the inside and
-outside gradients are the same normal. On the mid-plane ``p_k = 0`` between two
-opposite faces (where ``|p_k|`` has its kink) the derivative along ``k`` is 0 — there
-``φ`` is at its minimum along that axis, and no direction out is better than the
-other (a set of measure zero that any step leaves). The square root is taken of
-``ss = Σ max(u_k, 0)²`` only where ``m > 0`` (then ``ss > 0``); elsewhere of 1, and
-the branch is discarded, so no ``0/0`` derivative appears. The value is exact, not
-an approximation: ``g(q) ≥ margin`` at a configuration proves the sphere, and the
-robot geom it covers, at least ``margin`` away from the obstacle there (the spheres
-contain the geoms). Between knots nothing is proved: take a margin larger than
-the spheres travel between knots (:meth:`ArmSphereModel.motion_bound
+**What a clearance proves.** ``φ_o`` is exact, not an approximation (its kinks and
+their derivatives: :mod:`~labkit.geometry.symbolic_distance`): ``g(q) ≥ margin`` at a
+configuration proves the sphere, and the robot geom it covers, at least ``margin`` away
+from the obstacle there (the spheres contain the geoms). Between knots nothing is proved:
+take a margin larger than the spheres travel between knots (:meth:`ArmSphereModel.motion_bound
 <labkit.geometry.arm_model.ArmSphereModel.motion_bound>` of the step) or check the
 segments (:meth:`ArmSphereModel.edge_free
 <labkit.geometry.arm_model.ArmSphereModel.edge_free>`). Measured on the test problem
@@ -46,14 +27,6 @@ segments (:meth:`ArmSphereModel.edge_free
 ``clearance ≥ 1 cm`` MuJoCo found 6 of 180 in-between points colliding; with 2 cm
 and 3 cm none, every segment certified free, and at 3 cm MuJoCo's closest approach
 between knots was 2.2 cm.
-
-Spheres, capsules and boxes are all rounded boxes (:class:`~labkit.geometry.arm_model.Obstacles`):
-``φ = φ_box − ρ``. For zero half-sizes ``max(|p_k|, 0)² = p_k²`` is smooth, so a
-sphere obstacle's distance is ``‖p‖ − ρ`` with the usual gradient. A plane (the
-half-space ``z ≤ 0`` of its frame, normal ``n``, through ``x₀``) is linear,
-``φ = n·(c − x₀)``. Two spheres' distance is smooth except where their centres
-coincide (never, for spheres on different links); there the same guarded square
-root returns zero derivative.
 
 Why SX: every expression is a few thousand scalar operations on seven inputs; SX
 evaluates them in one flat virtual machine with no per-node overhead (MX graphs
@@ -84,7 +57,7 @@ import mujoco
 import numpy as np
 
 from labkit.geometry.arm_model import ArmSphereModel
-from labkit.geometry.chain import HINGE, SLIDE, KinematicChain, _quat_to_rot
+from labkit.geometry.chain import KinematicChain, _quat_to_rot
 from labkit.geometry.spheres import DEFAULT_SLACK
 from labkit.geometry.symbolic_distance import (
     box_sdf,
@@ -93,8 +66,9 @@ from labkit.geometry.symbolic_distance import (
     sphere_rounded_box,
     sphere_sphere,
 )
+from labkit.geometry.symbolic_kinematics import body_frames
 from labkit.robots.arm import DOF
-from labkit.validation import as_configurations
+from labkit.validation import as_configurations, frozen
 
 __all__ = [
     "SymbolicArm",
@@ -119,14 +93,6 @@ FUNCTIONS = (
     "clearance",
     "clearance_jacobian",
 )
-
-
-def _axis_rotation(axis: np.ndarray, angle) -> ca.SX:
-    """Rodrigues' rotation ``cos θ I + sin θ [a]× + (1 − cos θ) a aᵀ`` about the unit ``axis``
-    (3×3 SX; the exact zeros of an axis along x, y or z stay zeros)."""
-    cross = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    cos, sin = ca.cos(angle), ca.sin(angle)
-    return cos * ca.DM(np.eye(3)) + sin * ca.DM(cross) + (1.0 - cos) * ca.DM(np.outer(axis, axis))
 
 
 # ------------------------------------------------------------------ the arm
@@ -238,7 +204,7 @@ class SymbolicArm:
         """The Functions, for the (sphere, obstacle) ``candidates`` the model allows."""
         chain, spheres = self.chain, self.spheres
         q = ca.SX.sym("q", DOF)
-        positions, rotations = self._kinematics(q)
+        positions, rotations = body_frames(chain, q)
         self.fk = ca.Function(
             "fk",
             [q],
@@ -283,10 +249,10 @@ class SymbolicArm:
         else:
             own = ca.SX(0, 1)
         self.rows = ClearanceRows(
-            obstacle_pairs=_readonly(candidates[moving]),
-            self_pairs=_readonly(pairs.reshape(-1, 2)),
-            fixed_pairs=_readonly(candidates[~moving]),
-            fixed_values=_readonly(fixed_values[~moving], float),
+            obstacle_pairs=frozen(candidates[moving], int),
+            self_pairs=frozen(pairs.reshape(-1, 2), int),
+            fixed_pairs=frozen(candidates[~moving], int),
+            fixed_values=frozen(fixed_values[~moving], float),
         )
         self.obstacle_clearance = ca.Function(
             "obstacle_clearance", [q], [env], ["q"], ["clearance"]
@@ -298,42 +264,6 @@ class SymbolicArm:
         self.clearance_jacobian = ca.Function(
             "clearance_jacobian", [q], [ca.jacobian(everything, q)], ["q"], ["jacobian"]
         )
-
-    def _kinematics(self, q) -> tuple[list, list]:
-        """World positions (B SX (3, 1)) and rotations (B SX (3, 3)) of the bodies: the
-        composition of :class:`~labkit.geometry.chain.KinematicChain`, term by term."""
-        chain = self.chain
-        offset_rot = chain.offset_rot
-        positions: list = []
-        rotations: list = []
-        for b in range(chain.nbody):
-            parent = int(chain.parent[b])
-            if parent < 0:
-                r_parent, x_parent = ca.SX(ca.DM(chain.world_rot)), ca.SX(ca.DM(chain.world_pos))
-            else:
-                r_parent, x_parent = rotations[parent], positions[parent]
-            r_offset = r_parent @ ca.DM(offset_rot[b])
-            x_offset = x_parent + r_parent @ ca.DM(chain.offset_pos[b])
-            kind = chain.joint_kind[b]
-            if kind == HINGE:
-                axis = chain.joint_axis[b] / np.linalg.norm(chain.joint_axis[b])
-                angle = q[int(chain.joint_index[b])] - float(chain.joint_ref[b])
-                turn = _axis_rotation(axis, angle)
-                rotation = r_offset @ turn
-                anchor = ca.DM(chain.joint_pos[b])
-                position = x_offset
-                if chain.joint_pos[b].any():
-                    position = x_offset + r_offset @ (anchor - turn @ anchor)
-            elif kind == SLIDE:
-                # the fingers at slide 0, as chain.frames by default
-                rotation = r_offset
-                shift = ca.DM(chain.joint_axis[b] * -float(chain.joint_ref[b]))
-                position = x_offset + r_offset @ shift
-            else:
-                rotation, position = r_offset, x_offset
-            rotations.append(rotation)
-            positions.append(position)
-        return positions, rotations
 
     def _obstacle_distances(self, centres, pairs: np.ndarray):
         """(len(pairs), 1) distances of the (sphere, obstacle) ``pairs``, grouped by
@@ -464,9 +394,3 @@ def mapped_function(
     if key not in cache:
         cache[key] = function.map(int(count), parallelization)
     return cache[key]
-
-
-def _readonly(array: np.ndarray, dtype=int) -> np.ndarray:
-    array = np.array(array, dtype=dtype)
-    array.flags.writeable = False
-    return array

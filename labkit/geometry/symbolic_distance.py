@@ -3,8 +3,38 @@
 The expressions of :mod:`labkit.geometry.distance` written for CasADi matrices (rows are
 spheres), with derivatives that exist everywhere a constraint ``g ≥ margin > 0`` can sit:
 outside a box its distance is C¹ with a unit gradient; at its kinks CasADi returns a
-convex combination of the nearest faces' normals (see :mod:`labkit.geometry.symbolic`);
-square roots are guarded so that coinciding points give a zero derivative, not NaN.
+convex combination of the nearest faces' normals (below); square roots are guarded so
+that coinciding points give a zero derivative, not NaN. The clearances of
+:mod:`labkit.geometry.symbolic` are built from them (its docstring says what one proves).
+
+**The box distance and its kinks.** For a box of half-sizes ``h`` and a point with
+box coordinates ``p``, with ``u = |p| − h`` per axis and ``m = max_k u_k``,
+
+    φ(p) = ‖max(u, 0)‖   if m > 0 (outside),        φ(p) = m   otherwise (inside).
+
+Outside, ``φ`` is the distance to a convex set: continuously differentiable, with
+gradient the unit vector from the nearest box point (``|∇φ| = 1``, never zero), so a
+constraint ``g(q) ≥ margin`` with ``margin > 0`` lies where ``g`` is C¹ — IPOPT's
+setting. ``φ`` is not differentiable on the box's edges and corners and on the
+inside's medial planes (where two faces are equally near, ``u_i = u_j = m``). There
+the derivative CasADi returns is a convex combination of the nearest faces'
+outward normals (``fmax`` splits ties half-half): an element of the Clarke
+subdifferential of the convex ``φ``, which points out of the box, so a step from an
+infeasible iterate (a sphere inside) moves the sphere out. On a face, the inside and
+outside gradients are the same normal. On the mid-plane ``p_k = 0`` between two
+opposite faces (where ``|p_k|`` has its kink) the derivative along ``k`` is 0 — there
+``φ`` is at its minimum along that axis, and no direction out is better than the
+other (a set of measure zero that any step leaves). The square root is taken of
+``ss = Σ max(u_k, 0)²`` only where ``m > 0`` (then ``ss > 0``); elsewhere of 1, and
+the branch is discarded, so no ``0/0`` derivative appears.
+
+Spheres, capsules and boxes are all rounded boxes (:class:`~labkit.geometry.arm_model.Obstacles`):
+``φ = φ_box − ρ``. For zero half-sizes ``max(|p_k|, 0)² = p_k²`` is smooth, so a
+sphere obstacle's distance is ``‖p‖ − ρ`` with the usual gradient. A plane (the
+half-space ``z ≤ 0`` of its frame, normal ``n``, through ``x₀``) is linear,
+``φ = n·(c − x₀)``. Two spheres' distance is smooth except where their centres
+coincide (never, for spheres on different links); there the same guarded square
+root returns zero derivative.
 """
 
 from __future__ import annotations

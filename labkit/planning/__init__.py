@@ -9,7 +9,7 @@ The pieces: :mod:`~labkit.planning.problem` (:class:`PlanningProblem`),
 :mod:`~labkit.planning.path` (:class:`Path`), :mod:`~labkit.planning.verify`
 (:func:`verify_path`, :func:`planner_problems`), :mod:`~labkit.planning.franka`
 (the notebook's Franka queries) and :mod:`~labkit.planning.stats` (what collision
-checking costs a plan).
+checking costs a plan, timed by :mod:`~labkit.planning.timer`).
 """
 
 from labkit.planning.franka import FRANKA_QUERIES, franka_problem

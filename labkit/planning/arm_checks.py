@@ -1,12 +1,15 @@
 """The arm's collision checks for planning: the sphere model of its scene (shared by every arm
 with the same geometry), its certified segments, and MuJoCo's
 penetration test for the path checker (see :meth:`PlanningProblem.from_arm
-<labkit.planning.problem.PlanningProblem.from_arm>`)."""
+<labkit.planning.problem.PlanningProblem.from_arm>`, whose ``checker`` picks them:
+:func:`collision_tests`)."""
 
 from __future__ import annotations
 
 import hashlib
+import math
 from collections import OrderedDict
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -16,7 +19,7 @@ from labkit.geometry.arm_model import ArmSphereModel
 if TYPE_CHECKING:
     from labkit.robots.arm import FrankaArm
 
-__all__ = ["SphereChecker", "penetrates", "sphere_model"]
+__all__ = ["SphereChecker", "collision_tests", "penetrates", "sphere_model"]
 
 
 def penetrates(arm: FrankaArm, depth: float, qs: np.ndarray) -> np.ndarray:
@@ -113,3 +116,38 @@ class SphereChecker:
             found.add("–".join(geoms))
         touching = sorted(found) or ["nothing (a numerical edge case)"]
         return "within the safety spheres (2 mm) of " + ", ".join(touching)
+
+
+#: what PlanningProblem.from_arm can check with
+_ARM_CHECKERS = ("spheres", "mujoco")
+
+
+def collision_tests(
+    arm: FrankaArm, resolution: float, checker: str, depth_tolerance: float
+) -> dict[str, object]:
+    """The collision tests of an arm problem under ``checker`` (``"spheres"`` or ``"mujoco"``),
+    as the keyword arguments of :class:`~labkit.planning.problem.PlanningProblem`:
+    ``collision_batch`` and ``first_collision`` (MuJoCo's contacts for ``"mujoco"``; a
+    :class:`SphereChecker` for ``"spheres"``, with its certified ``edge_check`` and its
+    ``collision_reason``) and ``exact_collision_batch``, MuJoCo's contacts deeper than
+    ``depth_tolerance`` (:func:`penetrates`) for the path checker."""
+    if checker not in _ARM_CHECKERS:
+        raise ValueError(f"unknown checker {checker!r}; valid checkers: {', '.join(_ARM_CHECKERS)}")
+    depth_tolerance = float(depth_tolerance)
+    if not (math.isfinite(depth_tolerance) and depth_tolerance >= 0):
+        raise ValueError(f"depth_tolerance must be >= 0 metres, got {depth_tolerance!r}")
+    exact = partial(penetrates, arm, depth_tolerance)
+    if checker == "mujoco":
+        return {
+            "collision_batch": arm.in_collision_batch,
+            "exact_collision_batch": exact,
+            "first_collision": arm._first_collision_unchecked,  # edge points are made here
+        }
+    spheres = SphereChecker(arm, float(resolution))
+    return {
+        "collision_batch": spheres.collisions,
+        "exact_collision_batch": exact,
+        "first_collision": spheres.first_collision,
+        "edge_check": spheres.edge,
+        "collision_reason": spheres.reason,
+    }

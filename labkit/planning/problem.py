@@ -18,54 +18,28 @@ finer resolution than the planner used.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from labkit.planning.arm_checks import SphereChecker, penetrates
+from labkit.planning.arm_checks import collision_tests
 from labkit.planning.sampling import bisection_fractions, fractions
+from labkit.planning.timer import CollisionTimer
 from labkit.validation import as_configuration, as_configurations, format_q
 
 if TYPE_CHECKING:
     from labkit.robots.arm import FrankaArm
     from labkit.world2d import World2D
 
-__all__ = ["CollisionTimer", "PlanningProblem", "format_q"]
-
-
-@dataclass
-class CollisionTimer:
-    """Calls of a problem's collision tests and the seconds spent in them."""
-
-    calls: int = 0
-    seconds: float = 0.0
-
-    def wrap(self, function: Callable) -> Callable:
-        """``function``, counted and timed into this timer."""
-
-        def timed(*args, **kwargs):
-            self.calls += 1
-            started = time.perf_counter()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                self.seconds += time.perf_counter() - started
-
-        return timed
+__all__ = ["PlanningProblem", "format_q"]
 
 
 def _closer_than(world: World2D, margin: float, qs: np.ndarray) -> np.ndarray:
     """Flags (N,): within ``margin`` of an obstacle (signed distance ``<= margin``)."""
     return world.signed_distance_batch(qs) <= margin
-
-
-#: what PlanningProblem.from_arm can check with
-_ARM_CHECKERS = ("spheres", "mujoco")
 
 
 class PlanningProblem:
@@ -211,41 +185,16 @@ class PlanningProblem:
         :func:`verify_path` checks with MuJoCo (the truth) and reports contacts
         deeper than ``depth_tolerance`` (default 0: any penetration).
         """
-        if checker not in _ARM_CHECKERS:
-            raise ValueError(
-                f"unknown checker {checker!r}; valid checkers: {', '.join(_ARM_CHECKERS)}"
-            )
-        depth_tolerance = float(depth_tolerance)
-        if not (math.isfinite(depth_tolerance) and depth_tolerance >= 0):
-            raise ValueError(f"depth_tolerance must be >= 0 metres, got {depth_tolerance!r}")
-        exact = partial(penetrates, arm, depth_tolerance)
-        if checker == "mujoco":
-            return cls(
-                arm.lower,
-                arm.upper,
-                start,
-                goal,
-                arm.in_collision_batch,
-                resolution,
-                exact_collision_batch=exact,
-                first_collision=arm._first_collision_unchecked,  # edge points are made here
-                name="franka",
-                arm=arm,
-            )
-        spheres = SphereChecker(arm, float(resolution))
+        tests = collision_tests(arm, resolution, checker, depth_tolerance)
         return cls(
             arm.lower,
             arm.upper,
             start,
             goal,
-            spheres.collisions,
-            resolution,
-            exact_collision_batch=exact,
-            first_collision=spheres.first_collision,
-            edge_check=spheres.edge,
-            collision_reason=spheres.reason,
+            resolution=resolution,
             name="franka",
             arm=arm,
+            **tests,
         )
 
     def _explain(self, q: np.ndarray) -> str:

@@ -5,10 +5,11 @@ episodes as data, and rollouts over both cores.
   (:mod:`~labkit.rl.franka_reach`) and ``"quadruped/walk"`` (:mod:`~labkit.rl.quadruped_walk`),
   each a ``dm_env.Environment``: seeded resets, ``dm_env`` time steps, action and observation
   specs, an episode limit;
-* :func:`rollout` and :class:`Episode` — one episode of a policy, as arrays;
+* :func:`rollout` and :class:`Episode` — one episode of a policy, as arrays
+  (:mod:`~labkit.rl.rollouts`);
 * :class:`ParallelRollouts` — worker processes that evaluate batches of policy parameters
   (:mod:`~labkit.rl.policies`: ``"linear"``, ``"fourier"``, ``"mlp"``) and send back episodes
-  or returns;
+  or returns (:mod:`~labkit.rl.parallel`);
 * :mod:`~labkit.rl.batched` — the cartpole swing-up as K copies in one MuJoCo model, stepped
   together (~20× the steps per second), for long training runs;
 * :func:`trained` — the policies the package ships (:mod:`~labkit.rl.saved`: the benchmark's
@@ -20,6 +21,7 @@ The learners (REINFORCE, CEM, ARS) are the student's (``solutions/rl.py``).
 
 from labkit.rl import batched, franka_reach, measures, policies, quadruped_walk, saved
 from labkit.rl.environments import ENVIRONMENTS, make
+from labkit.rl.parallel import ParallelRollouts
 from labkit.rl.policies import (
     POLICIES,
     FourierPolicy,
@@ -28,14 +30,7 @@ from labkit.rl.policies import (
     make_policy,
     parameter_shape,
 )
-from labkit.rl.rollouts import (
-    Episode,
-    ParallelRollouts,
-    flatten_observation,
-    observation_size,
-    reseed,
-    rollout,
-)
+from labkit.rl.rollouts import Episode, flatten_observation, observation_size, reseed, rollout
 from labkit.rl.saved import trained
 
 __all__ = [

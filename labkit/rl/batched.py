@@ -38,8 +38,9 @@ from dm_control.suite import cartpole
 from dm_control.utils import rewards
 from lxml import etree
 
+from labkit.rl.parallel import _context, _worker_count
 from labkit.rl.policies import _kind, make_policies, make_policy, parameter_shape
-from labkit.rl.rollouts import Episode, _context, _positive_or_none, _worker_count
+from labkit.rl.rollouts import Episode
 from labkit.validation import whole
 
 __all__ = ["BATCHED", "BatchedRollouts", "CartpoleBatch"]
@@ -159,7 +160,7 @@ class _BatchWorker:
         self.batches: dict[int, CartpoleBatch] = {}
 
     def run(self, task: tuple) -> list:
-        params, seeds, mean, std, whole = task
+        params, seeds, mean, std, full = task
         size = len(params)
         if size not in self.batches:
             self.batches[size] = CartpoleBatch(size)
@@ -175,11 +176,11 @@ class _BatchWorker:
                 raise ValueError("a policy returned a non-finite action")
             x, r = batch.step(a[:, 0])
             rewards_.append(r)
-            if whole:  # the returns alone need only the rewards
+            if full:  # the returns alone need only the rewards
                 observations.append(x)
                 actions.append(a)
         r = np.array(rewards_)  # (T, K); summed as Episode.total_return sums
-        if not whole:
+        if not full:
             return [(float(r[:, k].sum()), self.steps, False) for k in range(size)]
         o, a = np.array(observations), np.array(actions)  # (T + 1, K, 5), (T, K, 1)
         return [Episode(o[:, k], a[:, k], r[:, k], False, int(seeds[k])) for k in range(size)]
@@ -220,7 +221,7 @@ class BatchedRollouts:
             )
         self.name, self.workers, self.policy = name, _worker_count(workers), _kind(policy)
         self.policy_options = dict(policy_options or {})
-        self.max_steps = _positive_or_none(max_steps, "max_steps")
+        self.max_steps = None if max_steps is None else whole(max_steps, "max_steps (or None)")
         self.observation_size, self.action_size = 5, 1
         self.parameter_shape = parameter_shape(
             policy, 5, 1, **{k: v for k, v in self.policy_options.items() if k == "features"}
@@ -253,7 +254,7 @@ class BatchedRollouts:
         if pool is not None:
             pool.terminate()
 
-    def _tasks(self, params, seeds, mean, std, whole: bool) -> list[tuple]:
+    def _tasks(self, params, seeds, mean, std, full: bool) -> list[tuple]:
         batch = np.array(params, dtype=float)
         size = int(np.prod(self.parameter_shape))
         if batch.ndim < 2 or batch.shape[1:] not in (self.parameter_shape, (size,)):
@@ -272,7 +273,7 @@ class BatchedRollouts:
         mean = None if mean is None else np.asarray(mean, dtype=float)
         std = None if std is None else np.asarray(std, dtype=float)
         shares = np.array_split(np.arange(len(batch)), max(self.workers, 1))
-        return [(batch[i], [seeds[j] for j in i], mean, std, whole) for i in shares if len(i)]
+        return [(batch[i], [seeds[j] for j in i], mean, std, full) for i in shares if len(i)]
 
     def _map(self, tasks: list[tuple]) -> list:
         if not self._open:

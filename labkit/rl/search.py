@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from labkit.rl.rollouts import ParallelRollouts
+from labkit.rl.parallel import ParallelRollouts
 from labkit.rl.training import Normaliser, Training
 
 __all__ = ["cross_entropy"]

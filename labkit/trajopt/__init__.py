@@ -11,8 +11,9 @@
   :class:`GoalRegion` of hand poses, knots, duration, velocity, torque and torque-rate
   limits) and the discrete trajectory model the optimisers and the grader share;
 - :mod:`~labkit.trajopt.verify` — :func:`verify_trajectory`, the grader's re-check (torques
-  by ``mj_inverse``, collisions with MuJoCo between the knots), and
-  :func:`trajectory_report` (peak torque, length, jerk, clearance);
+  by ``mj_inverse``, collisions with MuJoCo between the knots);
+- :mod:`~labkit.trajopt.report` — :func:`trajectory_report` (peak torque, length, jerk,
+  clearance), the numbers that compare trajectories;
 - :mod:`~labkit.trajopt.program` — :class:`TrajectoryProgram`, the transcription of a
   problem (cost, every constraint's violation, the ℓ1 merit);
 - :mod:`~labkit.trajopt.convex` — SCP's convex step: TrajOpt's convex subproblem
@@ -33,7 +34,9 @@
   (:class:`ObstacleCost`: value, per knot, gradient) and the smoothness costs and
   :class:`TrajectoryObjective` the grader recomputes;
 - :mod:`~labkit.trajopt.dynamics` — :class:`SymbolicDynamics`, the arm's inverse dynamics in
-  CasADi, equal to ``mj_inverse`` (for torque constraints in IPOPT).
+  CasADi, equal to ``mj_inverse`` (for torque constraints in IPOPT), on the links of
+  :mod:`~labkit.trajopt.links` (:class:`~labkit.trajopt.links.Links`: the seven links as
+  rigid bodies, read from the MuJoCo model).
 """
 
 from labkit.trajopt.cartesian import CartesianLine, line_targets, manipulability, pose_error
@@ -58,7 +61,8 @@ from labkit.trajopt.problem import (
     interval_velocities,
 )
 from labkit.trajopt.program import TrajectoryProgram
-from labkit.trajopt.verify import TrajectoryReport, trajectory_report, verify_trajectory
+from labkit.trajopt.report import TrajectoryReport, trajectory_report
+from labkit.trajopt.verify import verify_trajectory
 
 __all__ = [
     "CartesianLine",

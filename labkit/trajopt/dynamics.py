@@ -37,7 +37,7 @@ link ``i``'s parent exerts on it, and the joint torque::
 
 The hand and the fingers are rigid parts of ``link7`` (their mass, centre of mass and
 inertia are lumped into it, the fingers at the slide positions of the state the dynamics
-was built from), as :meth:`FrankaArm.inverse_dynamics
+was built from: :class:`~labkit.trajopt.links.Links`), as :meth:`FrankaArm.inverse_dynamics
 <labkit.robots.base.Robot.inverse_dynamics>` holds every other degree of freedom still.
 ``link0`` is welded to the world: it carries no joint torque.
 
@@ -81,220 +81,23 @@ Changes to the model or to the finger positions after building are not seen: bui
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import casadi as ca
 import mujoco
 import numpy as np
 
-from labkit.geometry.chain import HINGE, SLIDE, KinematicChain
 from labkit.geometry.symbolic import mapped_function
+from labkit.geometry.symbolic_kinematics import axis_rotation
 from labkit.robots.arm import DOF, FrankaArm
+from labkit.trajopt.links import Links
 from labkit.validation import as_configuration, as_configurations, instance
 
-__all__ = ["SymbolicDynamics", "Links", "FUNCTIONS", "rnea"]
+__all__ = ["SymbolicDynamics", "FUNCTIONS", "rnea"]
 
 #: the Functions a SymbolicDynamics holds, by name (see SymbolicDynamics)
 FUNCTIONS = ("inverse_dynamics", "gravity", "mass_matrix", "jacobian")
-#: offset-rotation entries this close to 0 or ±1 are rounding of exact values (2.2e-16 in
-#: the Franka's 90° turns); made exact, they leave out their products: 1012 instead of 1176
-#: SX instructions for the torques, which move by less than 1e-13 N·m (measured)
-_ROUNDING = 1e-12
-
-
-@dataclass(frozen=True, eq=False)
-class Links:
-    """The arm's seven moving links as rigid bodies: the numbers the RNEA runs on.
-
-    Link ``i`` is the MuJoCo body ``names[i]`` with every welded body below it (and the
-    fingers at their slide positions) lumped in; its frame has the body's orientation and
-    its origin at the joint anchor. Arrays, per link (parents first):
-
-    - ``names`` (7,): the body of each link; ``members`` (7,): the bodies lumped into it;
-    - ``joint`` (7,): the arm joint (0 … 6) that turns it; ``parent`` (7,): the parent
-      link, -1 for the world (the welded base);
-    - ``rotation`` (7, 3, 3): ``E_i``, the link's orientation in its parent's frame at
-      ``θ_i = 0``; ``origin`` (7, 3): ``r_i``, its anchor in the parent's frame; ``axis``
-      (7, 3): the unit joint axis ``a_i`` in the link's frame; ``ref`` (7,): ``q0_i``;
-    - ``mass`` (7,), ``com`` (7, 3) (``c_i``), ``inertia`` (7, 3, 3) (about ``c_i``, in
-      the link's frame);
-    - ``armature``, ``damping``, ``stiffness``, ``spring_ref`` (7,): per joint (damping and
-      stiffness zero where the model disables dampers or springs);
-    - ``gravity`` (3,): the gravity vector in the world frame (zero if disabled).
-    """
-
-    names: tuple[str, ...]
-    members: tuple[tuple[str, ...], ...]
-    joint: np.ndarray
-    parent: np.ndarray
-    rotation: np.ndarray
-    origin: np.ndarray
-    axis: np.ndarray
-    ref: np.ndarray
-    mass: np.ndarray
-    com: np.ndarray
-    inertia: np.ndarray
-    armature: np.ndarray
-    damping: np.ndarray
-    stiffness: np.ndarray
-    spring_ref: np.ndarray
-    gravity: np.ndarray
-
-    @classmethod
-    def from_model(cls, model: mujoco.MjModel, qpos: np.ndarray | None = None) -> Links:
-        """The links of the Franka in a compiled ``model``, the fingers at the slide
-        positions of ``qpos`` (nq,) (default: the model's ``qpos0``)."""
-        if not isinstance(model, mujoco.MjModel):
-            raise ValueError(f"model must be a mujoco.MjModel, got {type(model).__name__}")
-        qpos = model.qpos0 if qpos is None else np.asarray(qpos, dtype=float)
-        if qpos.shape != (model.nq,) or not np.isfinite(qpos).all():
-            raise ValueError(f"qpos must be {model.nq} finite numbers, got shape {qpos.shape}")
-        chain = KinematicChain.from_model(model)
-        _refuse_unsupported(model, chain)
-        nb = chain.nbody
-        # pose (R, x) of every body's frame in the frame of the link it is rigid in
-        link_of = np.full(nb, -1)
-        pose_rot, pose_pos = [None] * nb, [None] * nb
-        hinge_bodies: list[int] = []
-        rotation, origin = [], []
-        offset_rot = chain.offset_rot
-        for b in range(nb):
-            p = int(chain.parent[b])
-            if p < 0:
-                r_parent, x_parent, parent_link = chain.world_rot, chain.world_pos, -1
-            else:
-                r_parent, x_parent, parent_link = pose_rot[p], pose_pos[p], int(link_of[p])
-            r_offset = r_parent @ offset_rot[b]
-            x_offset = x_parent + r_parent @ chain.offset_pos[b]
-            kind = chain.joint_kind[b]
-            if kind == HINGE:
-                anchor = chain.joint_pos[b]
-                snapped = np.round(r_offset)
-                exact = np.abs(r_offset - snapped) < _ROUNDING
-                rotation.append(np.where(exact, snapped, r_offset))
-                origin.append(x_offset + r_offset @ anchor)
-                hinge_bodies.append(b)
-                link_of[b] = len(hinge_bodies) - 1
-                pose_rot[b], pose_pos[b] = np.eye(3), -anchor
-                continue
-            link_of[b] = parent_link
-            if kind == SLIDE:
-                name = chain.coordinate_names[int(chain.joint_index[b])]
-                adr = int(model.jnt_qposadr[model.joint(name).id])
-                shift = chain.joint_axis[b] * (qpos[adr] - chain.joint_ref[b])
-                x_offset = x_offset + r_offset @ shift
-            pose_rot[b], pose_pos[b] = r_offset, x_offset
-
-        names, members, parent, joint, axis, ref = [], [], [], [], [], []
-        mass, com, inertia = [], [], []
-        for i, b in enumerate(hinge_bodies):
-            names.append(chain.names[b])
-            p = int(chain.parent[b])
-            parent.append(int(link_of[p]) if p >= 0 else -1)
-            joint.append(int(chain.joint_index[b]))
-            axis.append(chain.joint_axis[b] / np.linalg.norm(chain.joint_axis[b]))
-            ref.append(float(chain.joint_ref[b]))
-            bodies = [k for k in range(nb) if link_of[k] == i]
-            members.append(tuple(chain.names[k] for k in bodies))
-            m, c, inertia_i = _lumped(model, chain, bodies, pose_rot, pose_pos)
-            mass.append(m)
-            com.append(c)
-            inertia.append(inertia_i)
-
-        dofs = [int(model.jnt_dofadr[model.joint(f"joint{j + 1}").id]) for j in joint]
-        jnts = [model.joint(f"joint{j + 1}").id for j in joint]
-        flags = int(model.opt.disableflags)
-        damping = model.dof_damping[dofs].copy()
-        stiffness = model.jnt_stiffness[jnts].copy()
-        if flags & mujoco.mjtDisableBit.mjDSBL_DAMPER:
-            damping[:] = 0.0
-        if flags & mujoco.mjtDisableBit.mjDSBL_SPRING:
-            stiffness[:] = 0.0
-        gravity = np.array(model.opt.gravity, dtype=float)
-        if flags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
-            gravity[:] = 0.0
-        return cls(
-            names=tuple(names),
-            members=tuple(members),
-            joint=_readonly(joint, int),
-            parent=_readonly(parent, int),
-            rotation=_readonly(rotation),
-            origin=_readonly(origin),
-            axis=_readonly(axis),
-            ref=_readonly(ref),
-            mass=_readonly(mass),
-            com=_readonly(com),
-            inertia=_readonly(inertia),
-            armature=_readonly(model.dof_armature[dofs]),
-            damping=_readonly(damping),
-            stiffness=_readonly(stiffness),
-            spring_ref=_readonly(model.qpos_spring[model.jnt_qposadr[jnts]]),
-            gravity=_readonly(gravity),
-        )
-
-
-def _lumped(model, chain, bodies, pose_rot, pose_pos) -> tuple[float, np.ndarray, np.ndarray]:
-    """Mass, centre of mass (3,) and inertia about it (3, 3), in the link's frame, of the
-    chain ``bodies`` rigid in one link (parallel-axis theorem)."""
-    masses, centres, inertias = [], [], []
-    for k in bodies:
-        body = int(chain.body_ids[k])
-        frame = np.zeros(9)
-        mujoco.mju_quat2Mat(frame, model.body_iquat[body])
-        principal = pose_rot[k] @ frame.reshape(3, 3)  # inertia frame in the link's frame
-        masses.append(float(model.body_mass[body]))
-        centres.append(pose_pos[k] + pose_rot[k] @ model.body_ipos[body])
-        inertias.append(principal @ np.diag(model.body_inertia[body]) @ principal.T)
-    masses, centres = np.array(masses), np.array(centres)
-    total = float(masses.sum())
-    if total <= 0:
-        raise ValueError(f"the link of bodies {[chain.names[k] for k in bodies]} has no mass")
-    com = masses @ centres / total
-    inertia = np.zeros((3, 3))
-    for m, c, inertia_k in zip(masses, centres, inertias, strict=True):
-        d = c - com
-        inertia += inertia_k + m * (d @ d * np.eye(3) - np.outer(d, d))
-    return total, com, inertia
-
-
-def _refuse_unsupported(model: mujoco.MjModel, chain: KinematicChain) -> None:
-    """A ``ValueError`` naming the model features ``mj_inverse`` would include that the
-    symbolic dynamics does not write (none of them is in the lab's Franka models)."""
-    joints = [model.joint(f"joint{k}").id for k in range(1, DOF + 1)]
-    dofs = model.jnt_dofadr[joints]
-    checks = {
-        "dof_dampingpoly": model.dof_dampingpoly[dofs],
-        "jnt_stiffnesspoly": model.jnt_stiffnesspoly[joints],
-        "jnt_springyield": model.jnt_springyield[joints],
-        "body_gravcomp": model.body_gravcomp[chain.body_ids],
-        "tendon_armature": model.tendon_armature,
-        "tendon_damping": model.tendon_damping,
-        "tendon_stiffness": model.tendon_stiffness,
-        "actuator_armature": model.actuator_armature,
-        "actuator_damping": model.actuator_damping,
-        "opt.density": np.array([model.opt.density]),
-        "opt.viscosity": np.array([model.opt.viscosity]),
-    }
-    found = [name for name, values in checks.items() if np.any(values)]
-    if model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_INVDISCRETE:
-        found.append("mjENBL_INVDISCRETE")
-    if found:
-        raise ValueError(
-            "the symbolic dynamics writes rigid bodies, armature, linear joint damping and "
-            f"springs only; this model also has {', '.join(found)} (nonzero), which "
-            "mj_inverse would include"
-        )
 
 
 # ------------------------------------------------------------------ the algorithm
-def _axis_rotation(axis: np.ndarray, angle) -> ca.SX:
-    """Rodrigues' ``cos θ I + sin θ [a]× + (1 − cos θ) a aᵀ`` about the unit ``axis``
-    (3×3 SX; for an axis along x, y or z the exact zeros stay zeros)."""
-    cross = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    cos, sin = ca.cos(angle), ca.sin(angle)
-    return cos * ca.DM(np.eye(3)) + sin * ca.DM(cross) + (1.0 - cos) * ca.DM(np.outer(axis, axis))
-
-
 def rnea(links: Links, q, qd, qdd):
     """The joint torques (7, 1) SX of the recursive Newton–Euler algorithm (module
     docstring) at SX ``q``, ``qd``, ``qdd`` (7, 1 each; zeros make their terms vanish)."""
@@ -305,7 +108,7 @@ def rnea(links: Links, q, qd, qdd):
         j = int(links.joint[i])
         axis = ca.DM(links.axis[i])
         offset = ca.DM(links.rotation[i])
-        turn = _axis_rotation(links.axis[i], q[j] - links.ref[i])
+        turn = axis_rotation(links.axis[i], q[j] - links.ref[i])
         turns[i] = (offset, turn)  # link i → parent coordinates: E_i (Rot v)
 
         def inward(v, offset=offset, turn=turn):
@@ -368,7 +171,7 @@ class SymbolicDynamics:
     side by side); :meth:`trajectory_torques` the torques at the knots of a position
     trajectory by central differences (the discrete model of
     :mod:`labkit.trajopt.problem`); :meth:`torques` numpy batches (N, 7).
-    ``links`` (:class:`Links`) holds the numbers it was built from.
+    ``links`` (:class:`~labkit.trajopt.links.Links`) holds the numbers it was built from.
     """
 
     def __init__(self, links: Links):
@@ -489,9 +292,3 @@ class SymbolicDynamics:
             raise ValueError("qs must hold at least one knot, got shape (0, 7)")
         out = self.mapped("inverse_dynamics", len(qs))(qs.T, qds.T, qdds.T)
         return np.asarray(out).T
-
-
-def _readonly(array, dtype=float) -> np.ndarray:
-    array = np.array(array, dtype=dtype)
-    array.flags.writeable = False
-    return array

@@ -1,4 +1,4 @@
-"""The grader's re-check of a Franka trajectory, and the numbers that compare trajectories.
+"""The grader's re-check of a Franka trajectory, and the samples it checks between the knots.
 
 :func:`verify_trajectory` checks knots ``q_0 … q_N`` against a
 :class:`~labkit.trajopt.problem.TrajectoryProblem` under the discrete model of
@@ -11,8 +11,8 @@ clear can pass a link through a thin obstacle between two of them, and the grade
 must see that (a 2 mm wall, 15 cm high, crossed in one 0.6 s interval of the tests:
 both knots free, 6 of the 10 samples between them in collision).
 
-:func:`trajectory_report` measures what the notebook's comparison table shows: peak
-torques, path length, jerk and the clearance to the obstacles.
+:func:`sample_trajectory` gives those samples (:class:`TrajectorySamples`); the comparison
+table's numbers, measured at the same samples, are :mod:`~labkit.trajopt.report`'s.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from labkit.trajopt.problem import (
@@ -32,17 +31,7 @@ from labkit.trajopt.problem import (
 )
 from labkit.validation import format_q
 
-__all__ = [
-    "TrajectoryReport",
-    "TrajectorySamples",
-    "sample_trajectory",
-    "trajectory_report",
-    "verify_trajectory",
-]
-
-#: bodies whose distance to everything is the same in every configuration (link0 is fixed,
-#: link1's capsule lies on joint 1's axis), left out of the clearance
-_FIXED_DISTANCE_BODIES = ("link0", "link1")
+__all__ = ["TrajectorySamples", "sample_trajectory", "verify_trajectory"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -344,113 +333,3 @@ def verify_trajectory(
     samples = sample_trajectory(problem, knots, resolution)
     problems += _collision_messages(problem, samples, max_reports)
     return problems
-
-
-# ------------------------------------------------------------------- report
-@dataclass(frozen=True, eq=False)
-class TrajectoryReport:
-    """The numbers that compare trajectories (:func:`trajectory_report`).
-
-    - ``peak_torques`` (7,): ``max_k |τ_k,j|`` per joint, N·m;
-    - ``peak_torque_ratio``: ``max_j peak_torques[j] / torque_limits[j]`` (≤ 1 is within
-      the limits); ``peak_velocity_ratio`` and ``peak_torque_rate_ratio`` likewise for the
-      interval velocities and the torque rates;
-    - ``path_length``: ``Σ_k ‖q_{k+1} − q_k‖`` in joint space, rad;
-    - ``jerk``: the integrated squared jerk ``Σ_k ‖(q̈_{k+1} − q̈_k) / dt‖² dt`` over the
-      N intervals, rad²/s⁵ (``q̈`` the knot accelerations of the model, so equal to the
-      sum of squared third differences of the padded knots divided by ``dt⁵``);
-    - ``min_clearance``: the least signed distance, m, between the arm's moving links
-      (link2 … the fingers) and the environment's geoms, floor included, over the
-      collision check's samples (negative: a penetration depth), by MuJoCo's
-      ``mj_geomDistance``; ``closest`` names that pair and ``closest_time`` when.
-    """
-
-    peak_torques: np.ndarray
-    peak_torque_ratio: float
-    peak_velocity_ratio: float
-    peak_torque_rate_ratio: float
-    path_length: float
-    jerk: float
-    min_clearance: float
-    closest: str
-    closest_time: float
-    duration: float
-
-    def row(self) -> dict[str, float | str]:
-        """The report as one row of a comparison table (names with units)."""
-        return {
-            "duration (s)": self.duration,
-            "path length (rad)": self.path_length,
-            "jerk (rad²/s⁵)": self.jerk,
-            "peak |τ| / limit": self.peak_torque_ratio,
-            "peak |v| / limit": self.peak_velocity_ratio,
-            "peak |τ̇| / limit": self.peak_torque_rate_ratio,
-            "min clearance (mm)": 1000 * self.min_clearance,
-            "closest pair": self.closest,
-        }
-
-
-def _clearances(arm, configurations: np.ndarray, distmax: float) -> tuple[np.ndarray, list[str]]:
-    """Least signed distance (M,) of each configuration between moving robot geoms and
-    obstacle geoms (capped at ``distmax``), and the pair's name for each."""
-    model = arm.model
-    fixed = {model.body(name).id for name in _FIXED_DISTANCE_BODIES}
-    robot = [int(g) for g in arm.robot_geoms if model.geom_bodyid[g] not in fixed]
-    obstacles = [int(g) for g in arm.obstacle_geoms]
-    names = {g: model.geom(g).name for g in (*robot, *obstacles)}
-    data = mujoco.MjData(model)
-    data.qpos[:] = arm.data.qpos  # the fingers as they are in the simulation
-    if model.nmocap:
-        data.mocap_pos[:] = arm.data.mocap_pos
-        data.mocap_quat[:] = arm.data.mocap_quat
-    fromto = np.zeros(6)
-    least = np.full(len(configurations), distmax)
-    pair_names = ["none within distmax"] * len(configurations)
-    geom_distance = mujoco.mj_geomDistance
-    for i, configuration in enumerate(configurations):
-        data.qpos[arm.qpos_adr] = configuration
-        mujoco.mj_kinematics(model, data)
-        for r in robot:
-            for o in obstacles:
-                distance = geom_distance(model, data, r, o, distmax, fromto)
-                if distance < least[i]:
-                    least[i] = distance
-                    pair_names[i] = f"{names[r]}–{names[o]}"
-    return least, pair_names
-
-
-def trajectory_report(
-    problem: TrajectoryProblem, positions, resolution: int = 10, distmax: float = 1.0
-) -> TrajectoryReport:
-    """The :class:`TrajectoryReport` of knots ``positions`` (shape ``(knots + 1, 7)``).
-
-    The clearance is measured at the samples of :func:`verify_trajectory`'s collision
-    check (``resolution`` per interval) and capped at ``distmax`` metres.
-    """
-    knots = problem.check_positions(positions)
-    if not (math.isfinite(distmax) and distmax > 0):
-        raise ValueError(f"distmax must be a positive distance in metres, got {distmax!r}")
-    dt = problem.dt
-    velocities, accelerations = finite_differences(knots, dt)
-    torques = problem.arm.inverse_dynamics_batch(knots, velocities, accelerations)
-    peaks = np.abs(torques).max(axis=0)
-    rates = np.abs(np.diff(torques, axis=0)) / dt
-    jerks = np.diff(accelerations, axis=0) / dt
-    samples = sample_trajectory(problem, knots, resolution)
-    clearance, pairs = _clearances(problem.arm, samples.configurations, float(distmax))
-    i = int(np.argmin(clearance))
-    peaks.setflags(write=False)
-    return TrajectoryReport(
-        peak_torques=peaks,
-        peak_torque_ratio=float(np.max(peaks / problem.torque_limits)),
-        peak_velocity_ratio=float(
-            np.max(np.abs(interval_velocities(knots, dt)) / problem.velocity_limits)
-        ),
-        peak_torque_rate_ratio=float(np.max(rates.max(axis=0) / problem.torque_rate_limits)),
-        path_length=float(np.linalg.norm(np.diff(knots, axis=0), axis=1).sum()),
-        jerk=float(np.sum(jerks**2) * dt),
-        min_clearance=float(clearance[i]),
-        closest=pairs[i],
-        closest_time=float(samples.times[i]),
-        duration=problem.duration,
-    )
