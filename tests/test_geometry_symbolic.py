@@ -311,7 +311,7 @@ def test_bad_input_gets_clear_errors(clutter):
         sym.trajectory("clearance", np.zeros(7))
     with pytest.raises(ValueError, match="valid names: fk, ee_pose"):
         sym.mapped("distance", 4)
-    with pytest.raises(ValueError, match="positive number of knots"):
+    with pytest.raises(ValueError, match=r"count \(knots\) must be a whole number >= 1"):
         sym.mapped("clearance", 0)
     with pytest.raises(ValueError, match="parallelization"):
         sym.mapped("clearance", 4, "gpu")

@@ -278,7 +278,7 @@ def test_links_lump_the_hand_and_fingers_into_link7(table):
         (lambda d: d.trajectory_torques(np.zeros((7, 2)), 0.1, rest=False), "T >= 3"),
         (lambda d: d.trajectory_torques(np.zeros((7, 5)), 0.0), "dt must be a positive"),
         (lambda d: d.trajectory_torques(np.full((7, 5), np.inf), 0.1), "finite"),
-        (lambda d: d.mapped("inverse_dynamics", 0), "positive number of knots"),
+        (lambda d: d.mapped("inverse_dynamics", 0), r"count \(knots\) must be a whole number >= 1"),
         (lambda d: d.function("forward_dynamics"), "valid names: inverse_dynamics"),
     ],
     ids=[

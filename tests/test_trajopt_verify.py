@@ -291,7 +291,7 @@ def test_bad_problems_and_arguments_raise_value_errors(arm, goal, slow, valid):
         TrajectoryProblem(arm, START, goal, SLOW, torque_limits=10.0)
     with pytest.raises(ValueError, match="goal must be a labkit.trajopt"):
         TrajectoryProblem(arm, START, (0.5, 0, 0.4), SLOW)
-    with pytest.raises(ValueError, match="resolution must be"):
+    with pytest.raises(ValueError, match=r"resolution \(points per interval\) must be a whole"):
         verify_trajectory(slow, valid, resolution=0)
     with pytest.raises(ValueError, match=r"positions must have shape \(51, 7\)"):
         trajectory_report(slow, valid[:-1])

@@ -68,7 +68,7 @@ from labkit.geometry.symbolic_distance import (
 )
 from labkit.geometry.symbolic_kinematics import body_frames
 from labkit.robots.arm import DOF
-from labkit.validation import as_configurations, frozen
+from labkit.validation import as_configurations, frozen, whole
 
 __all__ = [
     "SymbolicArm",
@@ -364,8 +364,7 @@ class SymbolicArm:
     def label(self, row: int) -> str:
         """A readable name of clearance row ``row``: ``"sphere 12 (link4_c0) – table"``."""
         total = self.size
-        if isinstance(row, bool) or not isinstance(row, int | np.integer) or not 0 <= row < total:
-            raise ValueError(f"row must be an integer in [0, {total}), got {row!r}")
+        row = whole(row, "row", 0, most=total - 1)
         model = self.model.arm.model
         k = len(self.rows.obstacle_pairs)
 
@@ -384,8 +383,7 @@ def mapped_function(
 ) -> ca.Function:
     """``function`` (named ``name``) mapped over ``count`` knots (``Function.map``), kept in
     ``cache`` by name, count and ``parallelization`` ("serial", "openmp" or "thread")."""
-    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
-        raise ValueError(f"count must be a positive number of knots, got {count!r}")
+    count = whole(count, "count (knots)")
     if parallelization not in ("serial", "openmp", "thread"):
         raise ValueError(
             f"parallelization must be 'serial', 'openmp' or 'thread', got {parallelization!r}"

@@ -89,9 +89,7 @@ def _run(task: tuple) -> Episode | tuple[float, int, bool]:
 
 
 def _worker_count(workers) -> int:
-    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 0:
-        raise ValueError(f"workers must be an integer >= 0 (0: in this process), got {workers!r}")
-    return int(workers)
+    return whole(workers, "workers (0: in this process)", 0)
 
 
 def _context() -> multiprocessing.context.BaseContext:
@@ -225,8 +223,7 @@ class ParallelRollouts:
         if len(seeds) != len(batch):
             raise ValueError(f"give one seed per candidate ({len(batch)}), got {len(seeds)}")
         for seed in seeds:
-            if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-                raise ValueError(f"seeds must be non-negative integers, got {seed!r}")
+            whole(seed, "each seed", 0)
         # checks mean and std here, with the caller's shapes in the message
         make_policy(
             self.policy,

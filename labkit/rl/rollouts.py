@@ -49,8 +49,7 @@ def observation_size(env: dm_env.Environment) -> int:
 def reseed(env: dm_env.Environment, seed: int) -> None:
     """Reseed the task's ``RandomState`` (dm_control's ``env.task.random``) with ``seed``: the
     next ``reset()`` starts the episode that ``make(name, seed=seed).reset()`` starts."""
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"a seed must be a non-negative integer, got {seed!r}")
+    seed = whole(seed, "seed", 0)
     random = getattr(getattr(env, "task", None), "random", None)
     if not isinstance(random, np.random.RandomState):
         raise TypeError(

@@ -29,7 +29,7 @@ from labkit.trajopt.problem import (
     joint_label,
     penetrations,
 )
-from labkit.validation import format_q
+from labkit.validation import format_q, whole
 
 __all__ = ["TrajectorySamples", "sample_trajectory", "verify_trajectory"]
 
@@ -53,13 +53,7 @@ class TrajectorySamples:
 
 
 def _resolution(resolution) -> int:
-    if isinstance(resolution, bool) or not isinstance(resolution, int | np.integer):
-        raise ValueError(
-            f"resolution must be a whole number of points per interval (>= 1), got {resolution!r}"
-        )
-    if resolution < 1:
-        raise ValueError(f"resolution must be >= 1 point per interval, got {resolution}")
-    return int(resolution)
+    return whole(resolution, "resolution (points per interval)")
 
 
 def sample_trajectory(
@@ -213,8 +207,7 @@ def verify_trajectory(
     tol = float(tol)
     if not (math.isfinite(tol) and tol >= 0):
         raise ValueError(f"tol must be >= 0, got {tol!r}")
-    if isinstance(max_reports, bool) or not isinstance(max_reports, int) or max_reports < 1:
-        raise ValueError(f"max_reports must be a whole number >= 1, got {max_reports!r}")
+    whole(max_reports, "max_reports")
 
     shape = problem.shape
     if positions is None:
