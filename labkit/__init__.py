@@ -7,7 +7,7 @@ what a student is asked to write lives in ``exercises/`` (stubs) and
 """
 
 # isort: off
-from labkit.viz import _gl  # noqa: F401  (chooses the rendering backend before mujoco loads)
+from labkit.viz import backend  # noqa: F401  (chooses the rendering backend before mujoco loads)
 
 # isort: on
 from labkit.robots import Box, Capsule, FrankaArm, Quadruped, Sphere, load_arm, load_quadruped

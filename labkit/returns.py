@@ -11,6 +11,16 @@ which must check what it gets and raise ``TypeError`` or ``ValueError``
 otherwise). The grader then knows no topic's classes, only this registry::
 
     register_return_type(Path, "path", lambda p: (p.waypoints, p.stats), rebuild_path)
+
+A robot is passed to a student's function far more often than it is returned, and it is
+too big to send every time (a compiled scene is megabytes). Its class registers here as a
+**simulated type** (:func:`register_simulated_type`): what a copy is built from, once per
+worker (``build``: how it was loaded, or its model; ``rebuild`` makes the copy), and its
+state, which is all that travels after that (``state``, ``apply_state``, ``same_state``:
+the simulation state and the model fields a test may change), with the attributes set on
+it since it was loaded (``extras``). :mod:`labkit.robots.base` registers its ``Robot``, so
+every robot class crosses the same way; the grader reaches robots only through
+:func:`simulated_type`.
 """
 
 from __future__ import annotations
@@ -19,7 +29,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["ReturnType", "by_tag", "by_value", "register_return_type", "registered"]
+__all__ = [
+    "ReturnType",
+    "SimulatedType",
+    "by_tag",
+    "by_value",
+    "register_return_type",
+    "register_simulated_type",
+    "registered",
+    "simulated_type",
+]
 
 
 @dataclass(frozen=True)
@@ -73,3 +92,55 @@ def by_tag(tag: str) -> ReturnType | None:
 def registered() -> list[str]:
     """The registered tags (sorted)."""
     return sorted(_by_tag)
+
+
+@dataclass(frozen=True)
+class SimulatedType:
+    """How instances of ``cls`` (and of its subclasses) cross when they are passed: built once
+    from ``build(obj)`` → ``(recipe, model)`` by ``rebuild(cls, recipe, model, state, extras)``,
+    then sent as ``state(obj)`` (a dict of plain values and arrays), put back with
+    ``apply_state(obj, state)`` and compared with ``same_state(a, b)``; ``extras(obj)`` is a
+    dict of the attributes set on ``obj`` since it was built."""
+
+    cls: type
+    build: Callable[[Any], tuple]
+    rebuild: Callable[..., Any]
+    state: Callable[[Any], dict]
+    apply_state: Callable[[Any, dict], None]
+    same_state: Callable[[dict | None, dict | None], bool]
+    extras: Callable[[Any], dict]
+
+
+_simulated: dict[type, SimulatedType] = {}
+#: class → its registration (or None), found once per class along its MRO
+_simulated_by_class: dict[type, SimulatedType | None] = {}
+
+
+def register_simulated_type(
+    cls: type,
+    *,
+    build: Callable[[Any], tuple],
+    rebuild: Callable[..., Any],
+    state: Callable[[Any], dict],
+    apply_state: Callable[[Any, dict], None],
+    same_state: Callable[[dict | None, dict | None], bool],
+    extras: Callable[[Any], dict],
+) -> None:
+    """Register ``cls`` (and so its subclasses) as a simulated type; again replaces it."""
+    if not isinstance(cls, type):
+        raise TypeError(f"register_simulated_type takes a class, got {cls!r}")
+    _simulated[cls] = SimulatedType(cls, build, rebuild, state, apply_state, same_state, extras)
+    _simulated_by_class.clear()
+
+
+def simulated_type(cls: type) -> SimulatedType | None:
+    """The registration that ``cls`` crosses by (its own or a base class's), or None."""
+    try:
+        return _simulated_by_class[cls]
+    except KeyError:
+        pass
+    except TypeError:  # an unhashable "class"
+        return None
+    entry = next((_simulated[c] for c in getattr(cls, "__mro__", ()) if c in _simulated), None)
+    _simulated_by_class[cls] = entry
+    return entry

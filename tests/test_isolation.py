@@ -9,7 +9,6 @@ imports the submission, so nothing it does at import time reaches the score.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import re
@@ -22,6 +21,7 @@ import numpy as np
 import pytest
 
 import labkit
+from labkit import returns
 from labkit.grading import checks, forking, interface, isolation, template, wire
 from labkit.grading.autograder import validate_results
 from labkit.grading.patch import apply_patch
@@ -527,7 +527,12 @@ def test_robots_pickle_compactly():
     robot = labkit.load_quadruped("flat")
     assert len(pickle.dumps(robot)) < 100_000
     assert np.array_equal(pickle.loads(pickle.dumps(robot)).data.qpos, robot.data.qpos)
-    assert importlib.util.find_spec("labkit.robots._pickle") is not None
+    # both cross to the student worker as their registered simulated type, the base Robot's
+    from labkit.robots.base import Robot
+
+    assert returns.simulated_type(type(arm)).cls is Robot
+    assert returns.simulated_type(type(robot)).cls is Robot
+    assert returns.simulated_type(np.ndarray) is None
 
 
 def test_the_grading_benchmark_runs():

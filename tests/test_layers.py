@@ -94,3 +94,38 @@ def test_import_labkit_loads_no_grader():
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True
     )
     assert result.stdout.strip() == "False"
+
+
+def _private_names(name: str, path) -> set[str]:
+    """``X._y`` for each ``from X import _y`` of ``labkit`` (a private module or name)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1])
+                base = f"{base}.{node.module}" if node.module else base
+            if base == "labkit" or base.startswith("labkit."):
+                found.update(f"{base}.{a.name}" for a in node.names if a.name.startswith("_"))
+    return found
+
+
+def test_a_private_module_is_imported_only_by_its_own_package():
+    """``labkit.x._y`` (a private module, or a private name of a module of ``labkit.x``) is
+    ``labkit.x``'s own business: another package reaches what it offers through a public
+    module or registry (robots cross to the grader's worker through ``labkit.returns``, not
+    through the robots' internals)."""
+    for name, path in _modules():
+        for target in sorted(_imports(name, path) | _private_names(name, path)):
+            parts = target.split(".")
+            private = [i for i, part in enumerate(parts) if part.startswith("_")]
+            if not private:
+                continue
+            owner = parts[: private[0]]
+            if not ROOT.joinpath(*owner).is_dir():  # a private name of a module: its package's
+                owner = owner[:-1]
+            package = ".".join(owner)
+            assert name == package or name.startswith(package + "."), (
+                f"{name} imports {target}, a private part of {package}"
+            )

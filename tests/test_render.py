@@ -1,4 +1,4 @@
-"""Tests of labkit.viz.render and the OpenGL backend choice (labkit.viz._gl).
+"""Tests of labkit.viz.render and the OpenGL backend choice (labkit.viz.backend).
 
 Small images (160×120) and short videos keep the file fast on one CPU core.
 """
@@ -17,7 +17,8 @@ import pytest
 
 import labkit
 from labkit.robots.scenes import QUADRUPED_XML, SCENES, scene_spec
-from labkit.viz import _gl, render
+from labkit.viz import backend as gl_backend
+from labkit.viz import render
 
 W, H = 160, 120
 ALL_SCENES = [(robot, scene) for robot, scenes in SCENES.items() for scene in scenes]
@@ -89,18 +90,18 @@ def test_a_backend_is_in_use():
     ],
 )
 def test_choose_backend(environ, system, available, expected):
-    probes = {name: (lambda name=name: name in available) for name in _gl.HEADLESS_BACKENDS}
-    name, source, problem = _gl.choose_backend(environ, system, probes)
+    probes = {name: (lambda name=name: name in available) for name in gl_backend.HEADLESS_BACKENDS}
+    name, source, problem = gl_backend.choose_backend(environ, system, probes)
     assert name == expected, source
     assert problem is None
 
 
 def test_choose_backend_says_what_to_install():
-    probes = dict.fromkeys(_gl.HEADLESS_BACKENDS, lambda: False)
-    name, _, problem = _gl.choose_backend({}, "Linux", probes)
+    probes = dict.fromkeys(gl_backend.HEADLESS_BACKENDS, lambda: False)
+    name, _, problem = gl_backend.choose_backend({}, "Linux", probes)
     assert name is None
     assert "apt-get install libegl1 libgl1" in problem and "libosmesa6" in problem
-    _, _, problem = _gl.choose_backend({"MUJOCO_GL": "osmesa"}, "Linux", probes)
+    _, _, problem = gl_backend.choose_backend({"MUJOCO_GL": "osmesa"}, "Linux", probes)
     assert "libosmesa6" in problem
 
 
@@ -135,7 +136,7 @@ def test_missing_libraries_give_install_advice():
     assert "MUJOCO_GL" in message
 
 
-@pytest.mark.skipif(not _gl.egl_available(), reason="EGL is not available on this machine")
+@pytest.mark.skipif(not gl_backend.egl_available(), reason="EGL is not available on this machine")
 def test_mujoco_imported_before_labkit_still_renders_headless():
     result = _run_python(
         """

@@ -2,8 +2,8 @@
 
 Functions the graded test passes (lambdas, closures, bound methods) are not
 sent: the worker gets a number by which it calls them back. Robots — any
-object whose class sets ``_compact_pickle`` (see :mod:`labkit.robots._pickle`)
-— are sent once per worker as their load recipe and then only as their state.
+object of a simulated type (:func:`labkit.returns.simulated_type`) — are sent
+once per worker as what a copy is built from and then only as their state.
 Objects whose class sets ``_send_once = True`` (values that do not change once built, such
 as a trajectory programme with its CasADi functions: 16 MB a pickle) are sent once per
 worker and then only as their token; the worker keeps its copy while the grader's lives.
@@ -25,10 +25,10 @@ import weakref
 
 import numpy as np
 
+from labkit import returns
 from labkit.grading import wire
 from labkit.grading.proxies import RemoteObject
 from labkit.grading.sandbox import WorkerProcess, site_folders
-from labkit.robots import _pickle as _robot_pickle
 
 __all__ = ["Call", "forwarded", "robot_token"]
 
@@ -75,7 +75,7 @@ def forwarded(obj) -> bool:
 
 
 def _kind(cls: type) -> str:
-    if getattr(cls, "_compact_pickle", False) is True:
+    if returns.simulated_type(cls) is not None:
         return "robot"
     if getattr(cls, "_send_once", False) is True:
         return "once"
@@ -99,7 +99,7 @@ def _simple_kind(value) -> str | None:
     """ "plain" or "robot" for an argument that can take the fast way, else None."""
     cls = type(value)
     kind = _SIMPLE.get(cls)
-    if kind is None and getattr(cls, "_compact_pickle", False) is True:
+    if kind is None and returns.simulated_type(cls) is not None:
         kind = _SIMPLE[cls] = "robot"
     return kind
 
@@ -229,21 +229,21 @@ class Call:
         """The persistent id of ``robot``: its token, how to build it (the first time), its
         state, and its extra attributes when they changed since they were last sent."""
         token = robot_token(robot)
+        kind = returns.simulated_type(type(robot))
         build = None
         sent = self.worker.robots.get(token)
         if sent is None:
-            recipe = getattr(robot, "_recipe", None)
-            build = (type(robot), recipe, None if recipe is not None else robot.model)
+            build = (type(robot), *kind.build(robot))
             weakref.finalize(robot, self.worker.forgotten.append, token)  # the worker drops it
-        extras = _robot_pickle.extras(robot)
+        extras = kind.extras(robot)
         signature = {k: id(v) for k, v in extras.items()}
         if sent is not None and sent == signature:
             extras = None
         else:
             self.extras_sent = self.extras_sent or bool(extras)
         self.worker.robots[token] = signature
-        state = _robot_pickle.state(robot)
-        if build is None and _robot_pickle.same_state(state, self.worker.states.get(token)):
+        state = kind.state(robot)
+        if build is None and kind.same_state(state, self.worker.states.get(token)):
             saved = None  # unchanged: the worker resets its copy to what it was sent last
         else:
             self.worker.states[token] = state

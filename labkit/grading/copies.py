@@ -1,10 +1,10 @@
 """The student worker's copies of the grader's objects, and what a call did to its arguments.
 
-A robot (any class with ``_compact_pickle``: the arm, the quadruped) arrives as a cache
-token and a state (:mod:`labkit.robots._pickle`): the first time with its recipe, from which
-the worker builds its copy, then as the token alone. The copy is reset to the state the
-grader sent, or to the one the grader holds when none was sent, unless it still holds it
-(which saves an ``mj_forward``). A send-once object (a class with ``_send_once``) arrives by
+A robot (an object of a simulated type, :func:`labkit.returns.simulated_type`: the arm, the
+quadruped) arrives as a cache token and a state: the first time with what its copy is built
+from (how it was loaded, :mod:`labkit.robots.snapshots`), then as the token alone. The copy
+is reset to the state the grader sent, or to the one the grader holds when none was sent,
+unless it still holds it (which saves an ``mj_forward``). A send-once object (a class with ``_send_once``) arrives by
 value with its token the first time, then as the token alone. The grader's ``forget``
 request drops the copies of what it no longer has.
 
@@ -27,6 +27,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from labkit import returns
+
 __all__ = ["Copies"]
 
 
@@ -48,21 +50,21 @@ class Copies:
         with the attributes ``added`` set."""
         import numpy as np
 
-        from labkit.robots import _pickle as _robot_pickle
-
         if saved is not None and isinstance(saved["vector"], bytes):
             saved = {**saved, "vector": np.frombuffer(saved["vector"], dtype=float).copy()}
         if build is not None:
             cls, recipe, model = build
-            robot = self.robots[token] = _robot_pickle.rebuild(cls, recipe, model, saved, added)
+            kind = returns.simulated_type(cls)
+            robot = self.robots[token] = kind.rebuild(cls, recipe, model, saved, added)
             self.tokens[id(robot)] = token
             self.states[token] = saved
             return robot
         robot = self.robots[token]
+        kind = returns.simulated_type(type(robot))
         target = saved if saved is not None else self.states[token]
         # the copy is reset to the grader's state unless it still holds it (saves mj_forward)
-        if not _robot_pickle.same_state(_robot_pickle.state(robot), target):
-            _robot_pickle.apply_state(robot, target)
+        if not kind.same_state(kind.state(robot), target):
+            kind.apply_state(robot, target)
         self.states[token] = target
         if added is not None:
             vars(robot).update(added)
@@ -81,18 +83,16 @@ class Copies:
         the state of each robot argument (a robot of the grader's holds the state it was sent)."""
         import numpy as np
 
-        from labkit.robots import _pickle as _robot_pickle
-
         saved = {}
         for slot, value in _slots(args, kwargs):
             if type(value) is np.ndarray and value.dtype.kind in "biufc":
                 saved[slot] = (value.shape, value.dtype, value.tobytes())
-            elif _robot_pickle.is_robot(value):
+            elif (kind := returns.simulated_type(type(value))) is not None:
                 token = self.tokens.get(id(value))
                 if self.robots.get(token) is not value:
                     token = None  # not a copy of the grader's robot
                 known = self.states.get(token) if token is not None else None
-                saved[slot] = (token, known or _robot_pickle.state(value))
+                saved[slot] = (token, known or kind.state(value))
         return saved
 
     def effects(self, before: dict, args: tuple, kwargs: dict) -> list:
@@ -101,8 +101,6 @@ class Copies:
         grader's that changed keeps its new state as the one the grader holds (the grader
         applies the same), so that the next call does not reset it."""
         import numpy as np
-
-        from labkit.robots import _pickle as _robot_pickle
 
         changed = []
         for slot, value in _slots(args, kwargs):
@@ -113,10 +111,10 @@ class Copies:
                 shape, dtype, data = old
                 if value.shape == shape and value.dtype == dtype and value.tobytes() != data:
                     changed.append([slot, "array", value])
-            elif _robot_pickle.is_robot(value):
+            elif (kind := returns.simulated_type(type(value))) is not None:
                 token, state = old
-                now = _robot_pickle.state(value)
-                if not _robot_pickle.same_state(now, state):
+                now = kind.state(value)
+                if not kind.same_state(now, state):
                     changed.append([slot, "robot", now["vector"], now["time"], now["timestep"]])
                     if token is not None:
                         self.states[token] = now

@@ -10,9 +10,9 @@ memory, flooding its output — can touch how the grader scores.
 
 - **Arguments** travel to the worker by pickle. Functions (lambdas, closures,
   bound methods) are not sent: the worker gets a stub that calls back into
-  the grader. Robots (any class with ``_compact_pickle``: the arm, the
-  quadruped) are sent once per worker and from then on only as their state
-  (``labkit.robots._pickle``), so a call with an arm costs well under a
+  the grader. Robots (objects of a simulated type, ``labkit.returns``: the arm,
+  the quadruped) are sent once per worker and from then on only as their state
+  (``labkit.robots.snapshots``), so a call with an arm costs well under a
   millisecond. Objects of a class with ``_send_once`` (values that do not
   change once built: CHOMP's obstacle cost, SCP's programme) are sent once per
   worker and then by token. While the worker answers, it and the grader share

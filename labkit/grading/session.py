@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from labkit import returns
 from labkit.grading import template as templates
 from labkit.grading import wire
 from labkit.grading.calls import Call, robot_token
@@ -26,7 +27,6 @@ from labkit.grading.feedback import TimeLimitExceeded, Where, describe_exit, stu
 from labkit.grading.proxies import ProxyFunction, ProxyModule, RemoteObject
 from labkit.grading.sandbox import DEFAULT_MEMORY_LIMIT, Staging, WorkerProcess, release_core
 from labkit.grading.substitutions import Substitutions
-from labkit.robots import _pickle as _robot_pickle
 from labkit.submission import ROOT, GraderInterrupt, SubmissionError, topics
 
 __all__ = ["Session", "WorkerDied"]
@@ -350,14 +350,18 @@ class Session:
                 new = np.asarray(entry[2])
                 if new.shape == target.shape and new.dtype.kind in "biufc":
                     target[...] = new
-            elif kind == "robot" and _robot_pickle.is_robot(target) and len(entry) == 5:
+            elif (
+                kind == "robot"
+                and (robot := returns.simulated_type(type(target)))
+                and len(entry) == 5
+            ):
                 state = {
                     "vector": np.array(entry[2], dtype=float),
                     "time": float(entry[3]),
                     "timestep": float(entry[4]),
                 }
                 try:
-                    _robot_pickle.apply_state(target, state)
+                    robot.apply_state(target, state)
                 except ValueError:
                     if self.worker is not None:  # the worker's copy changed: send it anew
                         self.worker.states.pop(robot_token(target), None)

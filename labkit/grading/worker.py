@@ -35,8 +35,8 @@ On ``SIGUSR1`` the worker writes its Python stack to :data:`STACK_FILE` in its w
 directory (:mod:`faulthandler`, which works in the middle of a C call too): the grader asks
 for it when a time limit is reached, to say where the code was.
 
-Robots (any class with ``_compact_pickle``: the arm, the quadruped) arrive as a
-cache token plus their state; the worker keeps one copy per token. Send-once objects (a
+Robots (objects of a simulated type, :func:`labkit.returns.simulated_type`: the arm, the
+quadruped) arrive as a cache token plus their state; the worker keeps one copy per token. Send-once objects (a
 class with ``_send_once``) arrive by value with their token the first time, then as the
 token alone. These copies, and what a call did to its arguments, are kept by
 :mod:`labkit.grading.copies`.

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from labkit.robots import _pickle as _robot_pickle
+from labkit.robots import snapshots
 from labkit.robots.base import Robot
 from labkit.robots.scenes import ENV_CONTYPE, Obstacle, scene_spec
 
@@ -81,8 +81,8 @@ def load_arm(
     ``home`` keyframe.
     """
     spec = scene_spec("franka", scene, obstacles=obstacles, actuation=actuation)
-    # a compact pickle needs how it was loaded (labkit.robots._pickle)
-    return _robot_pickle.remember(FrankaArm(spec.compile()), load_arm, scene, obstacles, actuation)
+    # a compact pickle needs how it was loaded (labkit.robots.snapshots)
+    return snapshots.remember(FrankaArm(spec.compile()), load_arm, scene, obstacles, actuation)
 
 
 def reload_arm(arm: FrankaArm, actuation: str) -> FrankaArm:

@@ -32,7 +32,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from labkit.robots import _pickle as _robot_pickle
+from labkit.returns import register_simulated_type
+from labkit.robots import snapshots
 from labkit.validation import as_configuration, as_configurations
 
 __all__ = ["Robot"]
@@ -62,12 +63,9 @@ class Robot:
     #: how users load it, for error messages
     loader = "labkit"
 
-    #: pickles as its recipe and state (see labkit.robots._pickle)
-    _compact_pickle = True
-
     def __reduce__(self):
         """Pickle as how it was loaded plus its state, not as the whole compiled model."""
-        return _robot_pickle.reduce(self)
+        return snapshots.reduce(self)
 
     def _bind(self, model: mujoco.MjModel, data: mujoco.MjData | None) -> list[int]:
         """Set ``model``, ``data``, the joint addresses and limits; the joint ids."""
@@ -189,3 +187,15 @@ class Robot:
         if tau.shape[-1:] != (self.ndof,):
             raise ValueError(f"tau must have shape (..., {self.ndof}), got shape {tau.shape}")
         return bool(np.all(np.abs(tau) <= self.torque_limits))
+
+
+# every robot crosses to the student worker as its recipe once, then as its state
+register_simulated_type(
+    Robot,
+    build=snapshots.build,
+    rebuild=snapshots.rebuild,
+    state=snapshots.state,
+    apply_state=snapshots.apply_state,
+    same_state=snapshots.same_state,
+    extras=snapshots.extras,
+)

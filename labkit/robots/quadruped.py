@@ -23,7 +23,7 @@ from collections.abc import Callable, Mapping, Sequence
 import mujoco
 import numpy as np
 
-from labkit.robots import _pickle as _robot_pickle
+from labkit.robots import snapshots
 from labkit.robots.base import Robot
 from labkit.robots.scenes import ENV_CONTYPE, Obstacle, scene_spec
 from labkit.validation import whole
@@ -53,8 +53,8 @@ def load_quadruped(
     """
     spec = scene_spec("quadruped", scene, obstacles=obstacles, actuation=actuation)
     robot = Quadruped(spec.compile())
-    # a compact pickle needs how it was loaded (labkit.robots._pickle)
-    return _robot_pickle.remember(robot, load_quadruped, scene, obstacles, actuation)
+    # a compact pickle needs how it was loaded (labkit.robots.snapshots)
+    return snapshots.remember(robot, load_quadruped, scene, obstacles, actuation)
 
 
 class Quadruped(Robot):

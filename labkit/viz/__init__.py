@@ -8,4 +8,4 @@ figures of notebook 03 — profiles, time scaling and Cartesian lines
 (:mod:`~labkit.viz.planar_optimisation`) — the Franka optimisers' comparison table and
 figures (:mod:`~labkit.viz.optimisers`), and sliders that stay out of unattended runs
 (:mod:`~labkit.viz.widgets`).
-:mod:`~labkit.viz._gl` picks the OpenGL backend before MuJoCo loads."""
+:mod:`~labkit.viz.backend` picks the OpenGL backend before MuJoCo loads."""

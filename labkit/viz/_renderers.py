@@ -17,8 +17,8 @@ import mujoco
 import numpy as np
 
 from labkit.validation import whole
-from labkit.viz import _gl
-from labkit.viz._gl import backend_report
+from labkit.viz import backend as gl_backend
+from labkit.viz.backend import backend_report
 
 __all__ = ["MAX_RENDERERS", "TRACE_RGBA", "add_marker", "close", "draw", "renderer"]
 
@@ -64,7 +64,7 @@ def renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
 
 def _new_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
     """Create a ``mujoco.Renderer``, turning an OpenGL failure into advice."""
-    if _gl.backend() == "glfw" and not _has_display():
+    if gl_backend.backend() == "glfw" and not _has_display():
         raise _no_context("GLFW needs a display and none is set (DISPLAY, WAYLAND_DISPLAY)")
     try:
         return mujoco.Renderer(model, height=height, width=width)
@@ -80,7 +80,7 @@ def _has_display() -> bool:
 
 def _no_context(reason: str) -> RuntimeError:
     report = backend_report()
-    advice = "" if _gl.INSTALL_HINT in report else f" To fix it, {_gl.INSTALL_HINT}."
+    advice = "" if gl_backend.INSTALL_HINT in report else f" To fix it, {gl_backend.INSTALL_HINT}."
     return RuntimeError(
         "labkit.viz.render: MuJoCo could not create an OpenGL context for offscreen rendering: "
         f"{reason}. {report}.{advice}"

@@ -1,7 +1,7 @@
 """Headless frames and videos of MuJoCo scenes, shown with mediapy.
 
 Everything here renders offscreen through ``mujoco.Renderer`` with the
-backend chosen by :mod:`labkit.viz._gl` (EGL, then OSMesa, unless ``MUJOCO_GL`` is
+backend chosen by :mod:`labkit.viz.backend` (EGL, then OSMesa, unless ``MUJOCO_GL`` is
 set); :func:`backend` says which one is in use.
 
 * :func:`render_frame` — one image of the current state.
@@ -46,9 +46,9 @@ import mujoco
 import numpy as np
 
 from labkit.viz import cameras
-from labkit.viz._gl import backend, backend_report
 from labkit.viz._renderers import TRACE_RGBA, close, draw, renderer
 from labkit.viz._renderers import _renderers as _renderers  # the cache, for tests
+from labkit.viz.backend import backend, backend_report
 from labkit.viz.cameras import WORKSPACE_CAMERA, Camera, look_at
 from labkit.viz.media import save_video, show_image, show_video, show_videos
 

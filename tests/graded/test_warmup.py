@@ -21,7 +21,7 @@ import pytest
 
 import labkit
 from labkit.grading.checks import difference_quotient, fmt, returned_array
-from labkit.robots._pickle import DATA_FIELDS, MODEL_FIELDS
+from labkit.robots.snapshots import DATA_FIELDS, MODEL_FIELDS
 
 #: the Panda's modified DH rows (a_{i-1}, d_i, alpha_{i-1}) as printed in notebook 00; used
 #: only to recognise a chain built in the classic convention
@@ -405,7 +405,7 @@ def test_jacobian_hidden_tall(warmup):
 def _state(robot) -> dict[str, np.ndarray]:
     """What a call may change on a robot and what comes back to the grader's copy of it
     from the student worker: the simulation state of ``data`` and the model's changeable
-    fields (``labkit.robots._pickle``), plus the joint angles ``arm.q``."""
+    fields (``labkit.robots.snapshots``), plus the joint angles ``arm.q``."""
     data, model = robot.data, robot.model
     fields = {f"arm.data.{name}": getattr(data, name) for name in DATA_FIELDS}
     fields.update({f"arm.model.{name}": getattr(model, name) for name in MODEL_FIELDS})

@@ -1,4 +1,4 @@
-"""Compact pickles of robots: how the robot was loaded, plus its current state.
+"""Snapshots of robots: how the robot was loaded, plus its current state.
 
 Pickling an :class:`~labkit.FrankaArm` the default way copies the compiled
 model (5.5 MB, mostly the skybox texture) and two ``MjData``. A robot made by
@@ -10,8 +10,9 @@ Attributes set on the robot after loading (e.g. a test replacing a method)
 travel along. Unpickling loads the scene again (a few milliseconds) and
 applies the state, then ``mj_forward``.
 
-:mod:`labkit.grading.isolation` uses the same pieces to keep one copy of a
-robot in the student worker and send only its state on every call.
+:mod:`labkit.robots.base` registers these pieces as the robots' simulated type
+(:func:`labkit.returns.register_simulated_type`): the grader keeps one copy of a robot in
+the student worker through them and sends only its state on every call.
 """
 
 from __future__ import annotations
@@ -28,8 +29,8 @@ __all__ = [
     "MODEL_FIELDS",
     "Recipe",
     "apply_state",
+    "build",
     "extras",
-    "is_robot",
     "rebuild",
     "reduce",
     "same_state",
@@ -167,13 +168,13 @@ def rebuild(cls, recipe: Recipe | None, model, saved: dict[str, Any], added: dic
     return robot
 
 
+def build(robot) -> tuple:
+    """What a copy of ``robot`` is built from: ``(recipe, None)``, or ``(None, model)`` for a
+    robot made without a loader."""
+    recipe = getattr(robot, "_recipe", None)
+    return recipe, None if recipe is not None else robot.model
+
+
 def reduce(robot) -> tuple:
     """``__reduce__`` of a robot: the recipe (or, without one, the model) and the state."""
-    recipe = getattr(robot, "_recipe", None)
-    model = None if recipe is not None else robot.model
-    return rebuild, (type(robot), recipe, model, state(robot), extras(robot))
-
-
-def is_robot(value: Any) -> bool:
-    """Whether ``value`` pickles through :func:`reduce` (a labkit robot)."""
-    return getattr(type(value), "_compact_pickle", False) is True
+    return rebuild, (type(robot), *build(robot), state(robot), extras(robot))
