@@ -1,7 +1,7 @@
 # labkit: instructor-only
-# (only the viz tests of notebook 03's figures use it, and they are instructor-only)
-"""What the viz tests read back from a figure (imported by tests/test_viz_trajectories.py and
-tests/test_viz_planar_optimisation.py)."""
+# (only the view tests of notebook 03's figures use it, and they are instructor-only)
+"""What the view tests read back from a figure (imported by
+tests/test_trajopt_views_trajectories.py and tests/test_trajopt_views_planar.py)."""
 
 from __future__ import annotations
 

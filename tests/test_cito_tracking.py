@@ -21,7 +21,7 @@ from labkit.cito.tracking import (  # noqa: E402
     plan_torques,
     track,
 )
-from labkit.viz.cito_tracking import (  # noqa: E402
+from labkit.cito.views import (  # noqa: E402
     plot_torque_demand,
     plot_tracking,
     tracking_title,
@@ -393,7 +393,7 @@ def test_a_plan_is_posed_where_it_says(robot, model):
     """``plan_poses`` puts the CoM on the plan's curve and the planted feet on their places
     (the legs by IK), without touching the robot it is given; ``plan_video`` renders them."""
     from labkit.cito import plan_poses
-    from labkit.viz.cito_tracking import plan_video
+    from labkit.cito.views import plan_video
 
     stand = stand_plan(model, duration=0.6, dt=0.1)
     states = stand.states.copy()

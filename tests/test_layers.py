@@ -1,12 +1,16 @@
 """The library's layers point one way: a module imports only from its own layer or below.
 
 Read from the source with ``ast`` (top-level and function-level imports alike), so a
-crossing fails here before it becomes a circle.
+crossing fails here before it becomes a circle. Viewing is one floor below the topics: each
+topic's figures and videos are its own ``labkit.<topic>.views``, drawn with the primitives of
+``labkit.viz``, and nothing but a notebook (or a test) imports them, since they need the ``lab``
+extra (matplotlib, mediapy, ipywidgets) that the grader's install has not.
 """
 
 from __future__ import annotations
 
 import ast
+import json
 import subprocess
 import sys
 
@@ -20,9 +24,13 @@ LAYERS = (
     ("robots", ("labkit.robots",)),
     ("geometry", ("labkit.geometry",)),
     (
+        "2-D worlds",
+        ("labkit.world2d",),
+    ),  # planning's and potential fields'; labkit.viz.plot draws them
+    ("viewing", ("labkit.viz",)),  # the drawing primitives; a topic's views are in its package
+    (
         "topics",
         (
-            "labkit.world2d",
             "labkit.planning",
             "labkit.reactive",
             "labkit.trajopt",
@@ -31,7 +39,6 @@ LAYERS = (
             "labkit.cito",
         ),
     ),
-    ("viewing", ("labkit.viz",)),
     ("package", ("labkit",)),  # labkit/__init__.py: the public names (the worker loads them)
     ("grading", ("labkit.grading",)),
 )
@@ -129,3 +136,70 @@ def test_a_private_module_is_imported_only_by_its_own_package():
             assert name == package or name.startswith(package + "."), (
                 f"{name} imports {target}, a private part of {package}"
             )
+
+
+#: what only the ``lab`` extra installs (pyproject.toml): the grader's install has none of them
+LAB_ONLY = ("matplotlib", "mediapy", "ipywidgets", "IPython")
+TOPIC_PACKAGES = ("labkit.world2d", *dict(LAYERS)["topics"])
+
+
+def _is_view(name: str) -> bool:
+    return "views" in name.split(".")
+
+
+def test_only_views_import_views():
+    """A topic's views are imported by its own views package, never by the rest of labkit
+    (``from labkit.rl import views`` included)."""
+    for name, path in _modules():
+        if _is_view(name):
+            continue
+        named = set(_imports(name, path))
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                named.update(f"{node.module}.{alias.name}" for alias in node.names)
+        views = sorted(m for m in named if m.startswith("labkit.") and _is_view(m))
+        assert not views, f"{name} imports {views}: only a notebook imports a topic's views"
+
+
+#: run in a fresh interpreter: the lab extra's packages cannot be imported, as in the grader's
+#: install; import every module given and print what failed and which views were loaded
+_WITHOUT_LAB = """
+import importlib, json, sys
+
+class NoLabExtra:
+    def find_spec(self, name, path=None, target=None):
+        if name.partition(".")[0] in BLOCKED:
+            raise ModuleNotFoundError(f"No module named {name!r} (no lab extra)", name=name)
+
+BLOCKED = set(json.loads(sys.argv[1]))
+sys.meta_path.insert(0, NoLabExtra())
+failed = {}
+for name in json.loads(sys.argv[2]):
+    try:
+        importlib.import_module(name)
+    except Exception as error:
+        failed[name] = f"{type(error).__name__}: {error}"
+views = sorted(m for m in sys.modules if "views" in m.split("."))
+print(json.dumps({"failed": failed, "views": views}))
+"""
+
+
+def test_the_topics_import_without_the_lab_extra():
+    """``import labkit.<topic>``, and every module of a topic that is not a view, works where
+    matplotlib, mediapy, ipywidgets and IPython are missing, and loads none of its views."""
+    names = ["labkit"] + [
+        name
+        for name, _ in _modules()
+        if any(name == p or name.startswith(p + ".") for p in TOPIC_PACKAGES) and not _is_view(name)
+    ]
+    assert set(TOPIC_PACKAGES) <= set(names)
+    result = subprocess.run(
+        [sys.executable, "-c", _WITHOUT_LAB, json.dumps(LAB_ONLY), json.dumps(names)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=True,
+    )
+    found = json.loads(result.stdout.strip().splitlines()[-1])
+    assert found["failed"] == {}, f"without the lab extra: {found['failed']}"
+    assert found["views"] == [], f"importing the topics loaded {found['views']}"

@@ -1,23 +1,17 @@
-"""labkit.rl.training, labkit.rl.search, labkit.rl.bandit and labkit.viz.rl: the running
-statistics, the training record and its travel as data, the CEM loop around an update, the
-bandit's known gradient, and the pictures."""
+"""labkit.rl.training, labkit.rl.search and labkit.rl.bandit: the running statistics, the
+training record and its travel as data, the CEM loop around an update, the bandit's known
+gradient (the pictures: tests/test_rl_views.py)."""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
+import pytest
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-import labkit  # noqa: E402, F401  (picks the rendering backend before mujoco is imported)
-from labkit.grading.wire import decode_value, encode_value  # noqa: E402
-from labkit.rl.bandit import LinearGaussianBandit  # noqa: E402
-from labkit.rl.search import cross_entropy  # noqa: E402
-from labkit.rl.training import Normaliser, Training, evaluate  # noqa: E402
-from labkit.viz import rl as views  # noqa: E402
+import labkit  # noqa: F401  (picks the rendering backend before mujoco is imported)
+from labkit.grading.wire import decode_value, encode_value
+from labkit.rl.bandit import LinearGaussianBandit
+from labkit.rl.search import cross_entropy
+from labkit.rl.training import Normaliser, Training, evaluate
 
 
 def test_a_normaliser_checks_itself_and_divides_by_one_before_data():
@@ -87,14 +81,3 @@ def test_the_bandit_gradient_is_the_derivative_of_its_return():
     episodes = bandit.episodes(w, 0.3, 4000, np.random.default_rng(0))
     mean = np.mean([e.total_return for e in episodes])
     assert mean == pytest.approx(bandit.expected_return(w, 0.3), rel=0.05)
-
-
-def test_the_pictures():
-    ax = views.plot_curves(
-        {"one": np.arange(5.0), "seeds": np.ones((3, 5))}, Figure().add_subplot()
-    )
-    assert len(ax.lines) == 2 and len(ax.collections) == 1  # the band of the seeded curves
-    frames = views.episode_video(
-        Training.untrained("cartpole/swingup"), 0, width=64, height=48, time_limit=0.4
-    )
-    assert frames.shape == (11, 48, 64, 3) and frames.dtype == np.uint8

@@ -1,5 +1,6 @@
-"""Views of the Franka arm for the first notebooks: its joints under sliders, a video of it
-held (or not) by joint torques, and pictures of planning queries.
+"""Views of the Franka arm (notebook 00): its joints under sliders, and a video of it held (or
+not) by joint torques. Any topic's notebook may show an arm with them; they know no topic (the
+pictures of planning queries are in :mod:`labkit.planning.views`).
 
 * :func:`pose_sliders` — one slider per joint (within its limits); the picture and the
   end-effector position follow. Unattended (nbconvert, nbmake) it shows the home pose
@@ -7,23 +8,21 @@ held (or not) by joint torques, and pictures of planning queries.
 * :func:`hold_video` — a torque-controlled arm started at rest at home with
   ``ctrl = τ(q)`` at every physics step: the video and how far the joints drifted.
   Zero torques let it fall; gravity compensation holds it.
-* :func:`plot_queries` — the start and the goal of each planning problem, rendered.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from labkit.planning import PlanningProblem
 from labkit.robots import FrankaArm
 from labkit.viz import render, widgets
 from labkit.viz.cameras import Camera
 
-__all__ = ["Hold", "hold_video", "plot_queries", "pose_sliders"]
+__all__ = ["Hold", "hold_video", "pose_sliders"]
 
 
 def pose_sliders(
@@ -90,37 +89,3 @@ def hold_video(
         arm, seconds, controller=control, fps=fps, camera=camera, width=width, height=height
     )
     return Hold(frames, float(np.abs(arm.q - arm.home).max()))
-
-
-def plot_queries(
-    problems: Mapping[str, PlanningProblem],
-    camera: Camera | Mapping[str, Camera] = "front",
-    width: int = 240,
-    height: int = 180,
-):
-    """A figure with one column per Franka problem (name → problem): its start above its
-    goal, rendered with shadows from ``camera`` (one for all, or name → camera).
-    The problems' arms are left as they were. Returns the matplotlib Figure."""
-    import matplotlib.pyplot as plt
-
-    if not problems:
-        raise ValueError("plot_queries needs at least one problem")
-    missing = [name for name, problem in problems.items() if problem.arm is None]
-    if missing:
-        raise ValueError(f"problems {missing} are not arm problems (use franka_problem(scene))")
-    figure, axes = plt.subplots(2, len(problems), figsize=(4 * len(problems), 6), squeeze=False)
-    for column, (name, problem) in enumerate(problems.items()):
-        view = camera.get(name, "front") if isinstance(camera, Mapping) else camera
-        pictures = render.render_trajectory(
-            problem.arm,
-            np.stack([problem.start, problem.goal]),
-            camera=view,
-            width=width,
-            height=height,
-            shadows=True,
-        )
-        for row, label in enumerate(("start", "goal")):
-            axes[row, column].imshow(pictures[row])
-            axes[row, column].set_axis_off()
-            axes[row, column].set_title(f"{name}: {label}")
-    return figure

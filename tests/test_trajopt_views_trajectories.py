@@ -1,6 +1,6 @@
 # labkit: instructor-only
 # (it draws the reference's profiles and Cartesian lines from solutions/)
-"""labkit.viz.trajectories: the figures of notebook 03's polynomial trajectories draw the data
+"""labkit.trajopt.views.trajectories: the figures of notebook 03's polynomial trajectories draw the data
 they are given."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from matplotlib.figure import Figure  # noqa: E402
 import labkit  # noqa: E402
 from labkit.trajopt import Polynomial  # noqa: E402
 from labkit.trajopt.cartesian import manipulability  # noqa: E402
-from labkit.viz import trajectories as tr  # noqa: E402
+from labkit.trajopt.views import trajectories as tr  # noqa: E402
 from solutions import trajopt as reference  # noqa: E402
 
 # rest-to-rest from 0 to 1 rad in 2 s, written out: 3 s² − 2 s³ and 10 s³ − 15 s⁴ + 6 s⁵ (s = t/2)

@@ -12,7 +12,7 @@ when one is given, else a new pyplot figure), so a test can read back what it dr
   :class:`~labkit.trajopt.CartesianLine` and the manipulability at each target, and where the
   line stopped.
 
-The 2-D optimisation's figures and explorer are in :mod:`labkit.viz.planar_optimisation`.
+The 2-D optimisation's figures and explorer are in :mod:`labkit.trajopt.views.planar`.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ _UNITS = ("rad", "rad/s", "rad/s²", "rad/s³")
 
 
 def _figure(figure: Figure | None, figsize: tuple[float, float]) -> Figure:
-    """``figure``, else a new pyplot figure of ``figsize`` (:mod:`labkit.viz.planar_optimisation`
+    """``figure``, else a new pyplot figure of ``figsize`` (:mod:`labkit.trajopt.views.planar`
     draws with it too)."""
     if figure is not None:
         return figure

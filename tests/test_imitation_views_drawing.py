@@ -1,4 +1,4 @@
-"""labkit.viz.imitation: streamlines of a 2-D field with what was drawn on them, and the video
+"""labkit.imitation.views (fields, drawing): streamlines of a 2-D field with what was drawn on them, and the video
 of the Franka drawing on its plane. Small frames and short runs keep it fast on one core."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 import labkit  # noqa: E402
+from labkit.imitation import views  # noqa: E402
 from labkit.imitation.drawing import DrawingPlane, drive_hands  # noqa: E402
-from labkit.viz import imitation  # noqa: E402
 
 W, H = 240, 180
 SPIRAL = np.array([[-1.0, -2.0], [2.0, -1.0]])
@@ -39,7 +39,7 @@ def runs(arm):
 def test_streamlines_draw_the_field_the_demos_and_the_runs(runs):
     ax = Figure().add_subplot()
     demo = np.stack([np.linspace(-80, 0, 30), np.linspace(60, 0, 30)], axis=1)
-    imitation.streamlines(spiral, (-100, 20, -30, 90), demos=[demo], runs=runs, n=15, ax=ax)
+    views.streamlines(spiral, (-100, 20, -30, 90), demos=[demo], runs=runs, n=15, ax=ax)
     assert any(isinstance(c, LineCollection) for c in ax.collections)  # the streamplot
     paths = {len(line.get_xdata()): line for line in ax.lines if len(line.get_xdata()) > 1}
     # the demonstration, and per run what the arm drew and the field's ideal path
@@ -60,14 +60,14 @@ def test_streamlines_name_plain_rollouts_as_rollouts():
     # (T, 2) paths of the field never went near the arm: the legend must not say so
     ax = Figure().add_subplot()
     paths = [np.stack([np.linspace(-80, 0, 20), np.linspace(y, 0, 20)], axis=1) for y in (60, 80)]
-    imitation.streamlines(spiral, (-100, 20, -30, 90), runs=paths, n=15, ax=ax)
+    views.streamlines(spiral, (-100, 20, -30, 90), runs=paths, n=15, ax=ax)
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["rollout"]
 
 
 def test_streamlines_follow_the_field():
     # a field along +x everywhere: every streamline segment is horizontal
     ax = Figure().add_subplot()
-    imitation.streamlines(lambda x: np.tile([10.0, 0.0], (len(x), 1)), (0, 10, 0, 10), ax=ax)
+    views.streamlines(lambda x: np.tile([10.0, 0.0], (len(x), 1)), (0, 10, 0, 10), ax=ax)
     (lines,) = [c for c in ax.collections if isinstance(c, LineCollection)]
     segments = np.concatenate(lines.get_segments())
     assert np.ptp(segments[:, 1]) > 5  # lines at many heights ...
@@ -77,9 +77,9 @@ def test_streamlines_follow_the_field():
 
 def test_streamlines_refuse_bad_input():
     with pytest.raises(ValueError, match="bounds"):
-        imitation.streamlines(spiral, (10, 0, 0, 10), ax=Figure().add_subplot())
+        views.streamlines(spiral, (10, 0, 0, 10), ax=Figure().add_subplot())
     with pytest.raises(ValueError, match="field must map"):
-        imitation.streamlines(lambda x: x[:, 0], (0, 1, 0, 1), ax=Figure().add_subplot())
+        views.streamlines(lambda x: x[:, 0], (0, 1, 0, 1), ax=Figure().add_subplot())
 
 
 def _pixels_of(frame: np.ndarray, rgba) -> int:
@@ -91,11 +91,11 @@ def _pixels_of(frame: np.ndarray, rgba) -> int:
 def test_drawing_video_shows_each_run_in_turn(arm, runs):
     plane = DrawingPlane()
     state = arm.data.qpos.copy()
-    frames = imitation.drawing_video(arm, runs, plane, fps=10, width=W, height=H)
+    frames = views.drawing_video(arm, runs, plane, fps=10, width=W, height=H)
     # 0.4 s runs at 10 frames/s: frames at 0, 0.1 … 0.4 s, per run
     assert frames.shape == (10, H, W, 3) and frames.dtype == np.uint8
     assert arm.data.qpos == pytest.approx(state)  # kinematics on a copy
-    first, second = imitation.COLOURS[0], imitation.COLOURS[1]
+    first, second = views.COLOURS[0], views.COLOURS[1]
     # the first run's trace grows from nothing (the hand hides part of it: 0, 0, 1, 4, 5
     # pixels measured), then the second run's in its own colour while the first one's stays
     growing = [_pixels_of(frame, first) for frame in frames[:5]]
@@ -107,8 +107,8 @@ def test_drawing_video_shows_each_run_in_turn(arm, runs):
 def test_drawing_video_draws_the_sheet(arm, runs):
     plane = DrawingPlane()
     options = dict(fps=10, width=W, height=H, ideal=False)
-    with_sheet = imitation.drawing_video(arm, runs[:1], plane, **options)[-1]
-    bare = imitation.drawing_video(arm, runs[:1], plane, sheet=False, **options)[-1]
+    with_sheet = views.drawing_video(arm, runs[:1], plane, **options)[-1]
+    bare = views.drawing_video(arm, runs[:1], plane, sheet=False, **options)[-1]
     changed = np.abs(with_sheet.astype(int) - bare.astype(int)).sum(axis=-1) > 40
     assert changed.sum() > 30
     assert with_sheet[changed].mean() > bare[changed].mean() + 40  # a light sheet on the table
@@ -117,27 +117,27 @@ def test_drawing_video_draws_the_sheet(arm, runs):
 def test_drawing_video_shows_the_drawing_through_the_hand(arm, runs):
     plane = DrawingPlane()
     options = dict(fps=10, width=W, height=H, ideal=False)
-    seen = imitation.drawing_video(arm, runs[:1], plane, **options)[-1]
-    opaque = imitation.drawing_video(arm, runs[:1], plane, hand_opacity=1.0, **options)[-1]
+    seen = views.drawing_video(arm, runs[:1], plane, **options)[-1]
+    opaque = views.drawing_video(arm, runs[:1], plane, hand_opacity=1.0, **options)[-1]
     # the same frame but where the hand is: there the table and the sheet show through it
     assert np.any(seen != opaque)
     with pytest.raises(ValueError, match="hand_opacity"):
-        imitation.drawing_video(arm, runs[:1], plane, hand_opacity=1.5)
+        views.drawing_video(arm, runs[:1], plane, hand_opacity=1.5)
 
 
 def test_drawing_video_refuses_what_is_not_a_run(arm):
     with pytest.raises(TypeError, match="HandRun"):
-        imitation.drawing_video(arm, [np.zeros((5, 2))], DrawingPlane())
+        views.drawing_video(arm, [np.zeros((5, 2))], DrawingPlane())
     with pytest.raises(TypeError, match="HandRun"):
-        imitation.drawing_video(arm, [], DrawingPlane())
+        views.drawing_video(arm, [], DrawingPlane())
 
 
 def test_drawing_camera_looks_at_the_plane_origin():
     for plane in (DrawingPlane.table(), DrawingPlane.wall()):
-        camera = imitation.drawing_camera(plane)
+        camera = views.drawing_camera(plane)
         assert np.array(camera.lookat) == pytest.approx(plane.origin)
         assert camera.elevation < 0  # from above
     table = DrawingPlane.table()
-    lifted = imitation.drawing_camera(table, lift=0.06)
+    lifted = views.drawing_camera(table, lift=0.06)
     # 6 cm above the table and 3 cm towards the robot, at its base (the origin)
     assert np.array(lifted.lookat) == pytest.approx(table.origin + [-0.03, 0.0, 0.06])

@@ -12,7 +12,7 @@ test can read back what it drew.
   safety distance ``δ``, the knots ``N`` and a toggle for the side of the initial guess; one
   static figure where no Jupyter front end draws widgets (see :mod:`labkit.viz.widgets`).
 
-The polynomial trajectories' figures are in :mod:`labkit.viz.trajectories`.
+The polynomial trajectories' figures are in :mod:`labkit.trajopt.views.trajectories`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from labkit.trajopt import PlanarProblem
-from labkit.viz.trajectories import _figure
+from labkit.trajopt.views.trajectories import _figure
 from labkit.viz.widgets import live_frontend
 
 __all__ = [

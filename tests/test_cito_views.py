@@ -1,4 +1,4 @@
-"""labkit.viz.cito draws the plan it is given: bars where feet push, one line per foot."""
+"""labkit.cito.views draws the plan it is given: bars where feet push, one line per foot."""
 
 from __future__ import annotations
 
@@ -10,8 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from labkit.cito import Plan, SrbModel  # noqa: E402
-from labkit.viz import cito as viz  # noqa: E402
+from labkit.cito import Plan, SrbModel, views  # noqa: E402
 
 
 def _plan() -> Plan:
@@ -25,7 +24,7 @@ def _plan() -> Plan:
 
 
 def test_gait_diagram_bars_are_the_contacts():
-    ax = viz.gait_diagram(_plan())
+    ax = views.gait_diagram(_plan())
     bars = ax.collections
     assert len(bars) == 4
     # LF (the top row) has two bars of 0.1 s, at 0.0 and 0.2 s
@@ -38,13 +37,13 @@ def test_gait_diagram_bars_are_the_contacts():
 
 
 def test_plan_figure_has_every_panel():
-    figure = viz.plan_figure(_plan(), title="stand")
+    figure = views.plan_figure(_plan(), title="stand")
     assert len(figure.axes) == 4 and figure._suptitle.get_text() == "stand"
     forces = figure.axes[1]
     assert len(forces.patches) == 4  # one step line per foot
     plt.close("all")
     with pytest.raises(TypeError, match="labkit.cito.Plan"):
-        viz.gait_diagram(np.zeros((4, 4)))
+        views.gait_diagram(np.zeros((4, 4)))
 
 
 def test_top_view_draws_footholds_and_obstacles():
@@ -52,14 +51,14 @@ def test_top_view_draws_footholds_and_obstacles():
 
     model = SrbModel.from_quadruped()
     task = navigate(model, duration=0.4, knots=4)
-    ax = viz.top_view(_plan(), task)
+    ax = views.top_view(_plan(), task)
     lines = {line.get_label(): line for line in ax.get_lines()}
     # LF carries 40 N > 5 N in intervals 0 and 2: two footholds; the others four each
     assert len(lines["LF"].get_xdata()) == 2 and len(lines["RH"].get_xdata()) == 4
     assert len(ax.patches) == 2 * len(task.obstacles)  # the cylinder and its clearance
     plt.close("all")
     with pytest.raises(TypeError, match="labkit.cito.Task"):
-        viz.top_view(_plan(), task="walk")
+        views.top_view(_plan(), task="walk")
 
 
 def test_spline_figure_fits_the_smooth_and_misses_the_jumps():
@@ -73,13 +72,13 @@ def test_spline_figure_fits_the_smooth_and_misses_the_jumps():
     inputs = np.zeros((n, 24))
     inputs[:, [5, 8, 11]] = 150.0
     inputs[::3, 2] = 200.0  # LF pushes in every third interval only
-    figure = viz.spline_figure(Plan(0.1, states, inputs), pieces=4)
+    figure = views.spline_figure(Plan(0.1, states, inputs), pieces=4)
     left, right = figure.axes
     assert left.get_title().endswith("worst 0 mm")
     worst = float(right.get_title().split("worst ")[1].split(" N")[0])
     assert worst > 50  # measured 153 N on these 200 N pulses
     with pytest.raises(ValueError, match="pieces"):
-        viz.spline_figure(Plan(0.1, states, inputs), pieces=10)
+        views.spline_figure(Plan(0.1, states, inputs), pieces=10)
     with pytest.raises(ValueError, match="foot"):
-        viz.spline_figure(Plan(0.1, states, inputs), foot=4)
+        views.spline_figure(Plan(0.1, states, inputs), foot=4)
     plt.close("all")

@@ -4,6 +4,9 @@
   mean ± standard deviation over seeds when a label holds several curves;
 * :func:`episode_video` — frames of one episode of a trained policy, re-run in this process
   from its seed and drawn by :func:`labkit.viz.render.render_trajectory`.
+
+They need the ``lab`` extra: ``import labkit.rl`` never imports them, a notebook
+does (``from labkit.rl import views``).
 """
 
 from __future__ import annotations

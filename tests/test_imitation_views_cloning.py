@@ -1,4 +1,4 @@
-"""labkit.viz.cloning and labkit.viz.imitation.reaching_poses: the pictures of behaviour
+"""labkit.imitation.views.cloning and labkit.imitation.views.drawing.reaching_poses: the pictures of behaviour
 cloning, DAgger and the correspondence problem. Small frames keep it fast on one core."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from matplotlib.figure import Figure  # noqa: E402
 import labkit  # noqa: E402
 from labkit.imitation.dagger import CompoundingError, DataEfficiency  # noqa: E402
 from labkit.imitation.reaching import ReachingTask, rollout  # noqa: E402
-from labkit.viz import cloning, imitation  # noqa: E402
+from labkit.imitation.views import cloning, drawing  # noqa: E402
 
 
 def test_the_plots_draw_both_curves():
@@ -52,9 +52,9 @@ def test_reaching_poses_marks_each_target():
     arm = labkit.load_arm("table")
     qs = np.array([arm.home, arm.home])
     targets = np.array([arm.fk(arm.home)[0], [1.5, 0.0, 0.5]])
-    image = imitation.reaching_poses(arm, qs, targets, width=80, height=60)
+    image = drawing.reaching_poses(arm, qs, targets, width=80, height=60)
     assert image.shape == (60, 160, 3)
     # the same pose; only the far target (its ball and the line to it) differ
     assert not np.array_equal(image[:, :80], image[:, 80:])
     with pytest.raises(ValueError, match=r"configurations must be \(k, 7\)"):
-        imitation.reaching_poses(arm, qs, targets[:1])
+        drawing.reaching_poses(arm, qs, targets[:1])

@@ -1,6 +1,6 @@
 # labkit: instructor-only
 # (it draws the reference's planar solutions from solutions/)
-"""labkit.viz.planar_optimisation: the figures and explorer of notebook 03's 2-D optimisation
+"""labkit.trajopt.views.planar: the figures and explorer of notebook 03's 2-D optimisation
 draw the data they are given."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
 from labkit.trajopt import Disc, PlanarProblem, offset_disc_problem  # noqa: E402
-from labkit.viz import planar_optimisation as po  # noqa: E402
+from labkit.trajopt.views import planar as po  # noqa: E402
 from solutions import trajopt as reference  # noqa: E402
 
 

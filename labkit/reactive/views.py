@@ -16,6 +16,9 @@ figure always shows the student's own potentials:
 * :func:`plot_runs`, :func:`plot_box`, :func:`plot_dodge` — closed-loop runs of the Franka
   (:class:`labkit.reactive.ScenarioRun`): distance to the goal and clearance over time, the end
   effector inside a box, the clearance to a moving ball.
+
+They need the ``lab`` extra: ``import labkit.reactive`` never imports them, a notebook
+does (``from labkit.reactive import views``).
 """
 
 from __future__ import annotations

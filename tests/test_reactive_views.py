@@ -1,6 +1,6 @@
 # labkit: instructor-only
 # (it draws the reference's potentials from solutions/)
-"""labkit.viz.fields: the figures of notebook 02 draw the data they are given."""
+"""labkit.reactive.views: the figures of notebook 02 draw the data they are given."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from labkit import reactive  # noqa: E402
-from labkit.viz import fields  # noqa: E402
+from labkit.reactive import views  # noqa: E402
 from labkit.world2d import Circle, Rect, World2D  # noqa: E402
 from solutions import potential_fields as pf  # noqa: E402
 
@@ -31,7 +31,7 @@ def _axes(count: int = 1):
 
 
 def test_potential_profiles_are_the_functions_along_a_line():
-    left, right = fields.plot_potential_profiles(pf, gain=2.0, threshold=1.0, axes=_axes(2))
+    left, right = views.plot_potential_profiles(pf, gain=2.0, threshold=1.0, axes=_axes(2))
     d, potential = left.lines[0].get_data()
     assert potential[-1] == pytest.approx(pf.attractive_potential([d[-1]], np.zeros(1), 2.0, 1.0))
     # |F_att| grows linearly up to d* = 1, then stays at k d* = 2
@@ -48,15 +48,15 @@ def test_potential_2d_sums_the_attraction_and_every_obstacle():
         pf.repulsive_potential(o.distance_and_gradient(p[None])[0][0], 1.0, 1.0)
         for o in WORLD.obstacles
     )
-    assert fields.potential_2d(pf, WORLD, p, GOAL, **GAINS) == pytest.approx(expected)
-    assert fields.potential_2d(pf, WORLD, p, GOAL, **GAINS | dict(repulsive_gain=0.0)) == (
+    assert views.potential_2d(pf, WORLD, p, GOAL, **GAINS) == pytest.approx(expected)
+    assert views.potential_2d(pf, WORLD, p, GOAL, **GAINS | dict(repulsive_gain=0.0)) == (
         pytest.approx(pf.attractive_potential(p, GOAL, 1.0, 2.0))
     )
 
 
 def test_field_2d_figure_draws_the_field_and_the_paths():
     path = pf.descend_2d(WORLD, [1.0, 5.0], GOAL, step=0.05, **GAINS)
-    ax = fields.plot_field_2d(pf, WORLD, GOAL, paths=[path], n=8, ax=_axes()[0], **GAINS)
+    ax = views.plot_field_2d(pf, WORLD, GOAL, paths=[path], n=8, ax=_axes()[0], **GAINS)
     drawn = [line for line in ax.lines if len(line.get_xdata()) == len(path)]
     assert len(drawn) == 1 and np.allclose(np.column_stack(drawn[0].get_data()), path)
     assert len(ax.collections) >= 2  # the contours and the arrows
@@ -64,19 +64,19 @@ def test_field_2d_figure_draws_the_field_and_the_paths():
 
 def test_distance_to_goal_and_traces():
     paths = {"a": np.array([[0.0, 0.0], [3.0, 4.0]]), "b": np.array([[9.0, 6.0], [9.0, 7.0]])}
-    ax = fields.plot_distance_to_goal(paths, (0.0, 0.0), ax=_axes()[0])
+    ax = views.plot_distance_to_goal(paths, (0.0, 0.0), ax=_axes()[0])
     assert np.allclose(ax.lines[0].get_ydata(), [0.0, 5.0]) and ax.get_yscale() == "log"
-    axes = fields.plot_traces(WORLD, GOAL, paths, axes=_axes(2))
+    axes = views.plot_traces(WORLD, GOAL, paths, axes=_axes(2))
     assert [a.get_title() for a in axes] == ["a", "b"]
     assert np.allclose(np.column_stack(axes[1].lines[0].get_data()), paths["b"])
     with pytest.raises(ValueError, match="one axes per trace"):
-        fields.plot_traces(WORLD, GOAL, paths, axes=_axes(1))
+        views.plot_traces(WORLD, GOAL, paths, axes=_axes(1))
 
 
 def test_unicycle_figure_draws_the_path_and_headings():
     states = np.column_stack([np.linspace(1, 8, 121), np.full(121, 5.0), np.zeros(121)])
     run = reactive.UnicycleRun(states, np.zeros(120))
-    ax = fields.plot_unicycle(WORLD, GOAL, run, every=60, ax=_axes()[0])
+    ax = views.plot_unicycle(WORLD, GOAL, run, every=60, ax=_axes()[0])
     assert np.allclose(ax.lines[0].get_xdata(), states[:, 0])
     arrows = [c for c in ax.collections if hasattr(c, "U")]
     assert len(arrows) == 1 and len(arrows[0].U) == 3 and np.allclose(arrows[0].U, 1.0)
@@ -107,7 +107,7 @@ def dodge_runs():
 
 
 def test_runs_figure_caps_the_clearance(dodge_runs):
-    ax = fields.plot_runs(dodge_runs, cap=0.1, ax=_axes()[0])
+    ax = views.plot_runs(dodge_runs, cap=0.1, ax=_axes()[0])
     run = dodge_runs["horizon 0.2"].run
     assert np.allclose(ax.lines[0].get_ydata(), run.goal_error)
     assert np.allclose(ax.lines[1].get_ydata(), np.minimum(run.clearance, 0.1))
@@ -117,14 +117,14 @@ def test_runs_figure_caps_the_clearance(dodge_runs):
 def test_box_figure_shows_each_coordinate_and_its_faces(dodge_runs):
     run = dodge_runs["horizon 0.0"].run
     lower, upper = run.ee[0] - 0.1, run.ee[0] + 0.1
-    ax = fields.plot_box(run, lower, upper, ax=_axes()[0])
+    ax = views.plot_box(run, lower, upper, ax=_axes()[0])
     assert len(ax.lines) == 9  # x, y, z and two faces each
     assert np.allclose(ax.lines[3].get_ydata(), run.ee[:, 1])
     assert ax.lines[4].get_ydata()[0] == pytest.approx(upper[1])
 
 
 def test_dodge_figure_measures_the_clearance_to_the_ball(dodge_runs):
-    top, bottom = fields.plot_dodge(dodge_runs, axes=_axes(2))
+    top, bottom = views.plot_dodge(dodge_runs, axes=_axes(2))
     result = dodge_runs["horizon 0.2"]
     t, gap = reactive.clearance_along(result.arm, result.run, ["moving_obstacle"])
     assert np.allclose(top.lines[0].get_ydata(), gap * 1000)
@@ -137,7 +137,7 @@ def test_dodge_figure_measures_the_clearance_to_the_ball(dodge_runs):
 
 def test_explore_gains_draws_once_unattended():
     before = set(plt.get_fignums())
-    fields.explore_gains(pf, WORLD, GOAL, start=[1.0, 5.0], n=6, **GAINS)
+    views.explore_gains(pf, WORLD, GOAL, start=[1.0, 5.0], n=6, **GAINS)
     new = set(plt.get_fignums()) - before
     assert len(new) == 1  # one static figure with the start values, no sliders
     ax = plt.figure(new.pop()).axes[0]

@@ -1,4 +1,4 @@
-"""The Franka optimisers' comparison table and figures (labkit.viz.optimisers)."""
+"""The Franka optimisers' comparison table and figures (labkit.trajopt.views.optimisers)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from labkit.trajopt import trajectory_problem, verify_trajectory, warm_start
-from labkit.viz import optimisers
+from labkit.trajopt.views import optimisers
 
 
 @pytest.fixture(scope="module")
