@@ -203,3 +203,24 @@ def test_the_topics_import_without_the_lab_extra():
     found = json.loads(result.stdout.strip().splitlines()[-1])
     assert found["failed"] == {}, f"without the lab extra: {found['failed']}"
     assert found["views"] == [], f"importing the topics loaded {found['views']}"
+
+
+#: the longest a library module may be: one concept to a file (split by concept, not in halves)
+MAX_LINES = 450
+#: modules over the limit, each with why it still is
+LONG_MODULES = {
+    "labkit/cito/tracking.py": "the quadruped's tracking (gains, leg IK, swing paths, the "
+    "controller, posing): to be replaced by a whole-body tracking controller",
+}
+
+
+def test_library_modules_stay_short():
+    found = {}
+    for _, path in _modules():
+        lines = len(path.read_text().splitlines())
+        if lines > MAX_LINES:
+            found[path.relative_to(ROOT).as_posix()] = lines
+    long = sorted(set(found) - set(LONG_MODULES))
+    assert not long, f"over {MAX_LINES} lines: {', '.join(f'{p} ({found[p]})' for p in long)}"
+    fixed = sorted(set(LONG_MODULES) - set(found))
+    assert not fixed, f"no longer over {MAX_LINES} lines, remove from LONG_MODULES: {fixed}"
