@@ -45,8 +45,8 @@ from labkit.cito.tracking import Tracking, plan_poses
 from labkit.robots.quadruped import Quadruped, load_quadruped
 from labkit.validation import whole
 from labkit.viz import cameras
-from labkit.viz._renderers import add_marker, renderer
 from labkit.viz.cameras import Camera
+from labkit.viz.renderers import add_marker, renderer
 
 __all__ = [
     "gait_diagram",

@@ -1,7 +1,7 @@
 """Viewing, one floor below the topics: the drawing primitives that the topics' views use.
 
 Headless rendering and videos (:mod:`~labkit.viz.render`, with its renderer cache in
-:mod:`~labkit.viz._renderers` and cameras in :mod:`~labkit.viz.cameras`), images and videos
+:mod:`~labkit.viz.renderers` and cameras in :mod:`~labkit.viz.cameras`), images and videos
 shown or saved (:mod:`~labkit.viz.media`), plots of 2-D worlds, trees and paths
 (:mod:`~labkit.viz.plot`), views of the arm (:mod:`~labkit.viz.arm_views`: pose sliders, the
 gravity-hold video), sliders that stay out of unattended runs (:mod:`~labkit.viz.widgets`) and

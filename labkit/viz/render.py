@@ -32,7 +32,7 @@ Speed on a CPU (Mesa llvmpipe): shadows are the expensive part — the
 Franka table scene at 320×240 renders at ~10 frames/s with shadows and ~44
 without on one core (``benchmarks/render.py``) — so videos default to
 ``shadows=False``, which also turns reflections off. Renderers are costly to
-create and are kept in a small cache (:mod:`labkit.viz._renderers`), one per
+create and are kept in a small cache (:mod:`labkit.viz.renderers`), one per
 (model, width, height); :func:`close` frees them.
 """
 
@@ -46,11 +46,11 @@ import mujoco
 import numpy as np
 
 from labkit.viz import cameras
-from labkit.viz._renderers import TRACE_RGBA, close, draw, renderer
-from labkit.viz._renderers import _renderers as _renderers  # the cache, for tests
 from labkit.viz.backend import backend, backend_report
 from labkit.viz.cameras import WORKSPACE_CAMERA, Camera, look_at
 from labkit.viz.media import save_video, show_image, show_video, show_videos
+from labkit.viz.renderers import TRACE_RGBA, close, draw, renderer
+from labkit.viz.renderers import _renderers as _renderers  # the cache, for tests
 
 __all__ = [
     "Camera",

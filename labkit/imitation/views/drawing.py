@@ -10,7 +10,7 @@
   meant to reach (the correspondence problem's residuals).
 
 Frames are drawn by the renderers of :mod:`labkit.viz.render` (cached, headless); the traces
-are its polylines (:mod:`labkit.viz._renderers`) in the colours of matplotlib's ``tab10``.
+are its polylines (:mod:`labkit.viz.renderers`) in the colours of matplotlib's ``tab10``.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from labkit.imitation.drawing import DrawingPlane, HandRun
 from labkit.imitation.views.fields import COLOURS
 from labkit.robots import FrankaArm
 from labkit.viz import cameras
-from labkit.viz._renderers import add_marker, renderer
 from labkit.viz.cameras import Camera, look_at
+from labkit.viz.renderers import add_marker, renderer
 
 __all__ = ["drawing_camera", "drawing_video", "reaching_poses"]
 
