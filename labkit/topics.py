@@ -3,9 +3,12 @@
 A topic is its notebook (``notebooks/<notebook>.ipynb``), its exercise module
 (``solutions/<name>.py`` → generated ``exercises/<name>.py``), its graded tests
 (``tests/graded/test_<name>.py``), its wrong-answer fixtures
-(``tests/fixtures/wrong/<name>/``), the library modules it teaches with, its
-benchmarks and its row in README's table of notebooks. ``tests/test_topics.py``
-checks that every topic has all of them and that README agrees.
+(``tests/fixtures/wrong/<name>/``), its library package (``labkit.<package>``, with its
+views in ``labkit.<package>.views``), its benchmarks and its row in README's table of
+notebooks. ``tests/test_topics.py`` checks that every topic has all of them, that its
+notebook imports its package and that README agrees; ``tests/test_layers.py`` puts the
+packages in the topics' layer (the warm-up's is ``labkit`` itself: the robots, through its
+public names).
 """
 
 from __future__ import annotations
@@ -21,7 +24,8 @@ class Topic:
 
     name: str
     notebook: str
-    library: tuple[str, ...]
+    #: the library package the topic teaches with, e.g. ``"labkit.rl"``
+    package: str
     benchmarks: tuple[str, ...]
 
     @property
@@ -46,134 +50,34 @@ class Topic:
 
 
 TOPICS: tuple[Topic, ...] = (
-    Topic(
-        "warmup",
-        "00_getting_started",
-        library=(
-            "labkit.robots.arm",
-            "labkit.robots.quadruped",
-            "labkit.viz.render",
-            "labkit.viz.arm_views",
-        ),
-        benchmarks=("benchmarks/render.py",),
-    ),
+    # the robots, through labkit's public names (labkit.load_arm, labkit.FrankaArm)
+    Topic("warmup", "00_getting_started", "labkit", benchmarks=("benchmarks/render.py",)),
     Topic(
         "planning",
         "01_sampling_planning",
-        library=(
-            "labkit.planning",
-            "labkit.planning.stats",
-            "labkit.planning.views",
-            "labkit.world2d",
-            "labkit.viz.plot",
-        ),
+        "labkit.planning",
         benchmarks=("benchmarks/planning.py", "benchmarks/collision.py"),
     ),
     Topic(
         "potential_fields",
         "02_potential_fields",
-        library=(
-            "labkit.reactive",
-            "labkit.reactive.views",
-            "labkit.planning",
-            "labkit.world2d",
-            "labkit.viz.plot",
-            "labkit.viz.widgets",
-        ),
+        "labkit.reactive",
         benchmarks=("benchmarks/reactive.py",),
     ),
     Topic(
         "trajopt",
         "03_trajectory_optimisation",
-        library=(
-            "labkit.trajopt",
-            "labkit.trajopt.polynomial",
-            "labkit.trajopt.cartesian",
-            "labkit.trajopt.planar",
-            "labkit.trajopt.costs",
-            "labkit.trajopt.franka",
-            "labkit.trajopt.program",
-            "labkit.trajopt.convex",
-            "labkit.trajopt.ipopt",
-            "labkit.trajopt.ipopt_round",
-            "labkit.trajopt.ipopt_callback",
-            "labkit.trajopt.casadi_numpy",
-            "labkit.trajopt.execute",
-            "labkit.trajopt.views",
-            "labkit.trajopt.views.trajectories",
-            "labkit.trajopt.views.planar",
-            "labkit.trajopt.views.optimisers",
-        ),
+        "labkit.trajopt",
         benchmarks=("benchmarks/trajopt.py",),
     ),
     Topic(
         "imitation",
         "04_imitation_learning",
-        library=(
-            "labkit.imitation",
-            "labkit.imitation.lasa",
-            "labkit.imitation.metrics",
-            "labkit.imitation.dynamical_system",
-            "labkit.imitation.dmp",
-            "labkit.imitation.gmm",
-            "labkit.imitation.lyapunov",
-            "labkit.imitation.obstacles",
-            "labkit.imitation.drawing",
-            "labkit.imitation.correspondence",
-            "labkit.imitation.what_to_imitate",
-            "labkit.imitation.reaching",
-            "labkit.imitation.policies",
-            "labkit.imitation.dagger",
-            "labkit.imitation.kinesthetic",
-            "labkit.imitation.views",
-            "labkit.imitation.views.fields",
-            "labkit.imitation.views.drawing",
-            "labkit.imitation.views.cloning",
-        ),
+        "labkit.imitation",
         benchmarks=("benchmarks/imitation.py",),
     ),
-    Topic(
-        "rl",
-        "05_reinforcement_learning",
-        library=(
-            "labkit.rl",
-            "labkit.rl.environments",
-            "labkit.rl.franka_reach",
-            "labkit.rl.quadruped_walk",
-            "labkit.rl.policies",
-            "labkit.rl.rollouts",
-            "labkit.rl.parallel",
-            "labkit.rl.training",
-            "labkit.rl.search",
-            "labkit.rl.bandit",
-            "labkit.rl.measures",
-            "labkit.rl.saved",
-            "labkit.rl.views",
-        ),
-        benchmarks=("benchmarks/rl.py",),
-    ),
-    Topic(
-        "cito",
-        "06_contact_implicit",
-        library=(
-            "labkit.cito",
-            "labkit.cito.model",
-            "labkit.cito.algebra",
-            "labkit.cito.free_body",
-            "labkit.cito.hop",
-            "labkit.cito.plan",
-            "labkit.cito.terrain",
-            "labkit.cito.boxes",
-            "labkit.cito.task",
-            "labkit.cito.transcription",
-            "labkit.cito.discovery",
-            "labkit.cito.refinement",
-            "labkit.cito.checks",
-            "labkit.cito.tracking",
-            "labkit.cito.views",
-        ),
-        benchmarks=("benchmarks/cito.py",),
-    ),
+    Topic("rl", "05_reinforcement_learning", "labkit.rl", benchmarks=("benchmarks/rl.py",)),
+    Topic("cito", "06_contact_implicit", "labkit.cito", benchmarks=("benchmarks/cito.py",)),
 )
 
 

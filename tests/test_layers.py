@@ -17,6 +17,7 @@ import sys
 import pytest
 
 from labkit.submission import ROOT
+from labkit.topics import TOPICS
 
 #: bottom to top; a module's layer is the first prefix that matches its name
 LAYERS = (
@@ -28,17 +29,8 @@ LAYERS = (
         ("labkit.world2d",),
     ),  # planning's and potential fields'; labkit.viz.plot draws them
     ("viewing", ("labkit.viz",)),  # the drawing primitives; a topic's views are in its package
-    (
-        "topics",
-        (
-            "labkit.planning",
-            "labkit.reactive",
-            "labkit.trajopt",
-            "labkit.imitation",
-            "labkit.rl",
-            "labkit.cito",
-        ),
-    ),
+    # the manifest's packages (labkit.topics), but the warm-up's: labkit's public names
+    ("topics", tuple(t.package for t in TOPICS if t.package != "labkit")),
     ("package", ("labkit",)),  # labkit/__init__.py: the public names (the worker loads them)
     ("grading", ("labkit.grading",)),
 )

@@ -29,8 +29,21 @@ def test_a_topic_has_all_of_its_parts(entry):
     assert (ROOT / entry.wrong_answers).is_dir(), f"{entry.name}: {entry.wrong_answers} is missing"
     for benchmark in entry.benchmarks:
         assert (ROOT / benchmark).is_file(), f"{entry.name}: {benchmark} is missing"
-    for module in entry.library:
-        importlib.import_module(module)
+    importlib.import_module(entry.package)
+
+
+@pytest.mark.parametrize("entry", TOPICS, ids=lambda t: t.name)
+def test_a_notebook_teaches_with_its_package(entry):
+    """The notebook imports its topic's package (or a module of it): the manifest names the
+    library the topic is taught with."""
+    notebook = json.loads((ROOT / entry.notebook_path).read_text())
+    code = "\n".join("".join(c["source"]) for c in notebook["cells"] if c["cell_type"] == "code")
+    package = re.escape(entry.package)
+    pattern = rf"^\s*(from {package}(\.\w+)* import |import {package}\b)"
+    assert re.search(pattern, code, re.MULTILINE), (
+        f"{entry.notebook_path} never imports {entry.package}, the manifest's package of "
+        f"{entry.name}"
+    )
 
 
 #: the cell tag that headless runs (nbmake, ``jupyter nbconvert --execute``) skip
