@@ -10,18 +10,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from _figures import straight_tree  # noqa: E402
 
 from labkit.planning import Path, PlanningProblem, franka_problem, views  # noqa: E402
 from labkit.world2d import make_world  # noqa: E402
-
-
-def _straight_tree(problem, rng, step_size=0.5):
-    """A tree planner for tests: a chain of nodes ``step_size`` apart from start to goal."""
-    gap = np.linalg.norm(problem.goal - problem.start)
-    steps = int(np.ceil(gap / step_size))
-    nodes = np.linspace(problem.start, problem.goal, steps + 1)
-    stats = {"nodes": nodes, "parents": np.arange(-1, steps), "time": 0.002, "seed": rng}
-    return Path(nodes, stats)
 
 
 # ------------------------------------------------------------ the comparison
@@ -80,7 +72,7 @@ def test_tree_plan_explorer_draws_the_start_values_unattended():
 
     def planner(problem, rng, step_size):
         calls.append((problem.name, step_size))
-        return _straight_tree(problem, rng, step_size)
+        return straight_tree(problem, rng, step_size)
 
     views.explore_planner(
         planner, worlds=("empty", "maze"), seed=(0, 5, 3), step_size=(0.1, 2, 0.5)

@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from _figures import straight_tree  # noqa: E402
 
 import labkit  # noqa: E402
 from labkit import reactive  # noqa: E402
@@ -72,15 +73,6 @@ def _figure_axes(count: int = 1):
     return [figure.add_subplot(1, count, k + 1) for k in range(count)]
 
 
-def _straight_tree(problem, rng, step_size=0.5):
-    """A tree planner for tests: a chain of nodes ``step_size`` apart from start to goal."""
-    gap = np.linalg.norm(problem.goal - problem.start)
-    steps = int(np.ceil(gap / step_size))
-    nodes = np.linspace(problem.start, problem.goal, steps + 1)
-    stats = {"nodes": nodes, "parents": np.arange(-1, steps), "time": 0.002, "seed": rng}
-    return Path(nodes, stats)
-
-
 def test_two_link_configuration_space_is_drawn_next_to_the_arm():
     workspace = World2D((-2, -2), (2, 2), [Circle((1.1, 1.0), 0.35, "disc")], "workspace")
     arm = TwoLinkArm((1.0, 0.8))
@@ -112,7 +104,7 @@ def test_plot_plan_draws_what_the_planner_built():
     assert ax_grid.get_title().startswith("h = 0.5: length ") and "12 cells" in ax_grid.get_title()
 
     problem = PlanningProblem.from_world(make_world("empty"))
-    tree = _straight_tree(problem, None, step_size=1.0)
+    tree = straight_tree(problem, None, step_size=1.0)
     plot_plan(ax_tree, make_world("empty"), tree, label="seed 0")
     segments = ax_tree.collections[0].get_segments()
     assert len(segments) == len(tree.waypoints) - 1  # one edge per node but the root
