@@ -20,7 +20,15 @@ from labkit.validation import whole
 from labkit.viz import backend as gl_backend
 from labkit.viz.backend import backend_report
 
-__all__ = ["MAX_RENDERERS", "TRACE_RGBA", "add_marker", "close", "draw", "renderer"]
+__all__ = [
+    "MAX_RENDERERS",
+    "TRACE_RGBA",
+    "add_marker",
+    "add_polyline",
+    "close",
+    "draw",
+    "renderer",
+]
 
 #: renderers kept at once
 MAX_RENDERERS = 4
@@ -116,26 +124,33 @@ def draw(
     flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
     flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = shadows
     if trace is not None and len(trace) > 1:
-        _add_polyline(renderer.scene, trace)
+        add_polyline(renderer.scene, trace, TRACE_RGBA, _TRACE_RADIUS)
     return renderer.render(out=out)
 
 
-def _add_polyline(scene: mujoco.MjvScene, points: np.ndarray) -> None:
-    """Append capsules joining consecutive ``points`` to ``scene`` (as many as fit)."""
+def add_polyline(
+    scene: mujoco.MjvScene, points: np.ndarray, rgba, size: float, *, line: bool = False
+) -> None:
+    """Append segments joining consecutive ``points`` (N, 3) to ``scene``, as many as fit (the
+    whole path, thinned evenly): capsules of radius ``size`` metres, or with ``line`` GL lines
+    ``size`` pixels wide.
+
+    Lines cost far less on a CPU (llvmpipe): each capsule ~1.5 ms a frame, 600 of them a
+    second; 600 lines ~10 ms (measured). A capsule needs a direction, so a segment of length 0
+    is left out of the capsules."""
     free = scene.maxgeom - scene.ngeom
-    if free < 1:
+    if len(points) < 2 or free < 1:
         return
     if len(points) - 1 > free:  # keep the whole path, coarser
         points = points[np.linspace(0, len(points) - 1, free + 1).round().astype(int)]
+    kind = mujoco.mjtGeom.mjGEOM_LINE if line else mujoco.mjtGeom.mjGEOM_CAPSULE
     identity = np.eye(3).ravel()
     for start, end in zip(points[:-1], points[1:], strict=True):
-        if np.allclose(start, end):
+        if not line and np.allclose(start, end):
             continue
         geom = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(
-            geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), identity, TRACE_RGBA
-        )
-        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, _TRACE_RADIUS, start, end)
+        mujoco.mjv_initGeom(geom, kind, np.zeros(3), np.zeros(3), identity, rgba)
+        mujoco.mjv_connector(geom, kind, size, start, end)
         geom.category = mujoco.mjtCatBit.mjCAT_DECOR
         scene.ngeom += 1
 

@@ -25,7 +25,7 @@ from labkit.imitation.views.fields import COLOURS
 from labkit.robots import FrankaArm
 from labkit.viz import cameras
 from labkit.viz.cameras import Camera, look_at
-from labkit.viz.renderers import add_marker, renderer
+from labkit.viz.renderers import add_marker, add_polyline, renderer
 
 __all__ = ["drawing_camera", "drawing_video", "reaching_poses"]
 
@@ -72,25 +72,9 @@ def drawing_camera(
     return look_at(point, distance, float(azimuth), float(elevation))
 
 
-def _polyline(scene: mujoco.MjvScene, points: np.ndarray, rgba, width: float = 3.0) -> None:
-    """Append GL lines ``width`` pixels wide joining consecutive ``points`` (as many as fit).
-
-    Lines, not the capsules of :func:`labkit.viz.render`'s traces: on a CPU (llvmpipe) each
-    capsule costs ~1.5 ms a frame, 600 of them a second; 600 lines cost ~10 ms (measured)."""
-    free = scene.maxgeom - scene.ngeom
-    if len(points) < 2 or free < 1:
-        return
-    if len(points) - 1 > free:
-        points = points[np.linspace(0, len(points) - 1, free + 1).round().astype(int)]
-    identity = np.eye(3).ravel()
-    for start, end in zip(points[:-1], points[1:], strict=True):
-        geom = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(
-            geom, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), identity, rgba
-        )
-        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width, start, end)
-        geom.category = mujoco.mjtCatBit.mjCAT_DECOR
-        scene.ngeom += 1
+def _lines(scene: mujoco.MjvScene, points: np.ndarray, rgba, width: float = 3.0) -> None:
+    """GL lines ``width`` pixels wide, not capsules: a drawing has hundreds of segments."""
+    add_polyline(scene, points, rgba, width, line=True)
 
 
 def _sheet(scene, plane: DrawingPlane, lower: np.ndarray, upper: np.ndarray) -> None:
@@ -186,10 +170,10 @@ def drawing_video(
                 scene, mujoco.mjtGeom.mjGEOM_SPHERE, plane.origin, (0.006,) * 3, eye, _TARGET_RGBA
             )
             for earlier in range(index):
-                _polyline(scene, traces[earlier], COLOURS[earlier % len(COLOURS)])
+                _lines(scene, traces[earlier], COLOURS[earlier % len(COLOURS)])
             if ideal:
-                _polyline(scene, plane.to_world(run.field_xy[::stride]), _IDEAL_RGBA, 1.5)
-            _polyline(scene, np.vstack([run.hand[:row:stride], run.hand[row]]), COLOURS[index % 10])
+                _lines(scene, plane.to_world(run.field_xy[::stride]), _IDEAL_RGBA, 1.5)
+            _lines(scene, np.vstack([run.hand[:row:stride], run.hand[row]]), COLOURS[index % 10])
             frames.append(cached.render())
     return np.stack(frames)
 
@@ -231,6 +215,6 @@ def reaching_poses(
         cached.update_scene(query, camera=view)
         scene = cached.scene
         add_marker(scene, mujoco.mjtGeom.mjGEOM_SPHERE, goal, (0.02,) * 3, np.eye(3), _TARGET_RGBA)
-        _polyline(scene, np.array([query.site_xpos[arm.ee_site], goal]), _TARGET_RGBA, 2.0)
+        _lines(scene, np.array([query.site_xpos[arm.ee_site], goal]), _TARGET_RGBA, 2.0)
         images.append(cached.render())
     return np.concatenate(images, axis=1)
